@@ -1,0 +1,1 @@
+"""Bundled YAML profiles: the default station and the simulated instruments."""

@@ -1,0 +1,1 @@
+"""Sub-commands of the ``diflux`` command line (discovered by :mod:`diflux.cli`)."""

@@ -1,0 +1,190 @@
+"""DI-flux instrument model (Brunke & Matzka eq. 3, corrected as in PHYSICS.md).
+
+All functions are pure and vectorised with numpy.  Angles are in **radians** unless a
+name ends in ``_deg``; field values and the fluxgate reading are in **nT**.
+
+Conventions (NED frame, x north, y east, z down):
+
+* ``phi``  geographic azimuth of the telescope for face left (rad), shape (N,)
+* ``xi``   vertical-circle reading as zenith distance (rad), 90 deg = horizontal face left,
+  270 deg = horizontal face right; shape (N,)
+* parameters ``p = (D, I, delta, eps, s_off)``: declination, inclination, horizontal and
+  vertical sensor misalignment (rad) and the fluxgate offset (nT)
+* ``c`` sensor sign (+1 or -1), ``F`` total field (nT), scalar or shape (N,)
+
+The model::
+
+    S = c F ( -sin I cos(xi+eps) + cos I sin(xi+eps) cos(D-phi) + cos I delta sin(D-phi) ) + s_off
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+Array = NDArray[np.float64]
+
+N_PARAMS = 5
+PARAM_NAMES = ("D", "I", "delta", "epsilon", "s_offset")
+
+
+def field_unit_vector(D: ArrayLike, I: ArrayLike) -> Array:  # noqa: E741
+    """Unit vector of the field, shape (..., 3), from declination and inclination (rad)."""
+    D = np.asarray(D, dtype=float)
+    I = np.asarray(I, dtype=float)  # noqa: E741
+    return np.stack([np.cos(I) * np.cos(D), np.cos(I) * np.sin(D), np.sin(I)], axis=-1)
+
+
+def pointing_vector(phi: ArrayLike, xi: ArrayLike) -> Array:
+    """Telescope pointing vector (seed eq. 8), shape (..., 3): (cos phi sin xi, sin phi sin xi, -cos xi)."""
+    phi = np.asarray(phi, dtype=float)
+    xi = np.asarray(xi, dtype=float)
+    return np.stack([np.cos(phi) * np.sin(xi), np.sin(phi) * np.sin(xi), -np.cos(xi)], axis=-1)
+
+
+def direction_from_vector(v: ArrayLike) -> tuple[float, float]:
+    """Declination and inclination (rad) of a vector (x north, y east, z down)."""
+    x, y, z = np.asarray(v, dtype=float)
+    return float(np.arctan2(y, x)), float(np.arctan2(z, np.hypot(x, y)))
+
+
+def unit_response(
+    D: ArrayLike,
+    I: ArrayLike,  # noqa: E741
+    delta: float,
+    eps: float,
+    phi: ArrayLike,
+    xi: ArrayLike,
+) -> Array:
+    """The bracket of the model (dimensionless): S = c F * unit_response + s_off.
+
+    ``D`` and ``I`` may be arrays of shape (N,) (field changing from reading to reading).
+    """
+    D = np.asarray(D, dtype=float)
+    I = np.asarray(I, dtype=float)  # noqa: E741
+    phi = np.asarray(phi, dtype=float)
+    xe = np.asarray(xi, dtype=float) + eps
+    dphi = D - phi
+    cI = np.cos(I)
+    return -np.sin(I) * np.cos(xe) + cI * np.sin(xe) * np.cos(dphi) + cI * delta * np.sin(dphi)
+
+
+def fluxgate_reading(
+    D: ArrayLike,
+    I: ArrayLike,  # noqa: E741
+    F: ArrayLike,
+    phi: ArrayLike,
+    xi: ArrayLike,
+    delta: float = 0.0,
+    eps: float = 0.0,
+    s_off: float = 0.0,
+    c: float = 1.0,
+) -> Array:
+    """Fluxgate reading S (nT) for the field (D, I in rad, F in nT) and telescope (phi, xi in rad)."""
+    return c * np.asarray(F, dtype=float) * unit_response(D, I, delta, eps, phi, xi) + s_off
+
+
+def fluxgate_reading_vector(
+    D: ArrayLike,
+    I: ArrayLike,  # noqa: E741
+    F: ArrayLike,
+    phi: ArrayLike,
+    xi: ArrayLike,
+    delta: float = 0.0,
+    eps: float = 0.0,
+    s_off: float = 0.0,
+    c: float = 1.0,
+) -> Array:
+    """Vector form of the model, S = c F b . (P(phi, xi+eps) + delta u) + s_off (a test oracle)."""
+    b = field_unit_vector(D, I)
+    phi = np.asarray(phi, dtype=float)
+    P = pointing_vector(phi, np.asarray(xi, dtype=float) + eps)
+    u = np.stack([-np.sin(phi), np.cos(phi), np.zeros_like(phi)], axis=-1)
+    return c * np.asarray(F, dtype=float) * np.sum(b * (P + delta * u), axis=-1) + s_off
+
+
+def jacobian(
+    p: ArrayLike,
+    phi: ArrayLike,
+    xi: ArrayLike,
+    F: ArrayLike,
+    c: float = 1.0,
+    dD: ArrayLike = 0.0,
+    dI: ArrayLike = 0.0,
+) -> Array:
+    """Analytic Jacobian dS/dp, shape (N, 5), of the model at ``p = (D0, I0, delta, eps, s_off)``.
+
+    Each reading sees the field ``(D0 + dD_i, I0 + dI_i, F_i)``; ``dD`` and ``dI`` (rad) are the
+    field changes from the variometer, held fixed while differentiating with respect to D0, I0.
+    Units: nT/rad for the angle columns, 1 for ``s_off``.
+    """
+    D0, I0, delta, eps, _ = (float(v) for v in p)
+    phi = np.asarray(phi, dtype=float)
+    xe = np.asarray(xi, dtype=float) + eps
+    D = D0 + np.asarray(dD, dtype=float)
+    I = I0 + np.asarray(dI, dtype=float)  # noqa: E741
+    cF = c * np.asarray(F, dtype=float)
+    dphi = D - phi
+    sI, cI = np.sin(I), np.cos(I)
+    sx, cx = np.sin(xe), np.cos(xe)
+    cd, sd = np.cos(dphi), np.sin(dphi)
+    n = np.broadcast_shapes(phi.shape, xe.shape, np.shape(D), np.shape(cF))
+    J = np.empty(n + (N_PARAMS,))
+    J[..., 0] = cF * cI * (-sx * sd + delta * cd)
+    J[..., 1] = cF * (-cI * cx - sI * sx * cd - sI * delta * sd)
+    J[..., 2] = cF * cI * sd
+    J[..., 3] = cF * (sI * sx + cI * cx * cd)
+    J[..., 4] = 1.0
+    return J
+
+
+def model_readings(
+    p: ArrayLike,
+    phi: ArrayLike,
+    xi: ArrayLike,
+    F: ArrayLike,
+    c: float = 1.0,
+    dD: ArrayLike = 0.0,
+    dI: ArrayLike = 0.0,
+) -> Array:
+    """Model S (nT), shape (N,), for parameter vector ``p`` with per-reading field changes."""
+    D0, I0, delta, eps, s_off = (float(v) for v in p)
+    return fluxgate_reading(
+        D0 + np.asarray(dD, dtype=float),
+        I0 + np.asarray(dI, dtype=float),
+        F,
+        phi,
+        xi,
+        delta,
+        eps,
+        s_off,
+        c,
+    )
+
+
+def zero_positions(
+    D: float,
+    I: float,  # noqa: E741
+    xi: float,
+    delta: float = 0.0,
+    eps: float = 0.0,
+    s_off: float = 0.0,
+    c: float = 1.0,
+    F: float = 50000.0,
+) -> Array:
+    """Azimuths phi (rad), shape (0,) or (2,), where S = 0 for vertical reading ``xi`` (rad).
+
+    Solves ``A cos x + B sin x = C`` with ``x = D - phi`` (PHYSICS.md, "adjust S horizontally").
+    Returns an empty array when the tilt is too steep for the inclination (|C| > sqrt(A^2+B^2)).
+    """
+    xe = xi + eps
+    A = np.cos(I) * np.sin(xe)
+    B = np.cos(I) * delta
+    C = np.sin(I) * np.cos(xe) - s_off / (c * F)
+    R = np.hypot(A, B)
+    if R == 0 or abs(C) > R:
+        return np.empty(0)
+    base = np.arctan2(B, A)
+    a = np.arccos(np.clip(C / R, -1.0, 1.0))
+    x = np.array([base + a, base - a])
+    return np.mod(D - x, 2 * np.pi)

@@ -1,0 +1,1 @@
+"""Instrument drivers: transports, pure protocol codecs, devices and the acquisition hub."""

@@ -1,0 +1,1 @@
+"""Simulated instruments behind real pseudo-terminals and a Modbus TCP server."""
