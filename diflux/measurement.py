@@ -1,0 +1,628 @@
+"""The UI-free state of a session being measured.
+
+A :class:`Measurement` is rebuilt from events (the same dicts the journal stores, see
+:mod:`diflux.journal`), so resuming after a crash is replaying the journal.  The UI creates an
+event with one of the ``*_event`` methods, writes it to the journal (fsync), and only then
+applies it with :meth:`Measurement.apply` and confirms it on screen.
+
+Events (``type``):
+
+* ``session`` -- the settings: ``config`` (see :class:`SessionConfig`) and ``scheme``
+  (:meth:`diflux.scheme.Scheme.as_dict`).
+* ``mark`` -- a reading on the azimuth mark: ``hz``, ``v`` (session unit), ``phase``
+  (``before``/``after``), ``time``.
+* ``reading`` -- a DI reading: ``id``, ``position`` (index in the scheme), ``label``, ``time``
+  (ISO 8601 UTC), ``hz``, ``v`` (session unit), ``s`` (nT), ``s_std`` (nT, scatter of the
+  captured window), ``n`` (samples), ``source`` (``fluxgate`` or ``manual``), ``redo_of``
+  (the id it replaces, or None), ``aux`` (variometer and scalar values at ``time``, nT).
+* ``redo`` -- the observer asked to redo reading ``id``: the next step is its position.
+* ``skip`` -- position ``position`` is skipped.
+* ``status`` -- an instrument status change (``instrument``, ``state``, ``reason``).
+* ``finish`` -- the session is complete.
+
+Angles in events are in the session's unit (``deg`` or ``gon``; D°M'S" entry is stored in
+decimal degrees); times ISO 8601 UTC; field values nT.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from datetime import UTC, datetime
+from typing import Any
+
+from diflux.angles import FULL_CIRCLE, TO_DEG, to_degrees
+from diflux.errors import InputError
+from diflux.scheme import FieldGuess, Position, Prediction, Scheme, hz_from_phi, predict
+
+#: Readings needed before the live solution starts.
+MIN_READINGS = 5
+
+
+def iso(t: datetime | float) -> str:
+    """ISO 8601 UTC text with milliseconds and a ``Z`` (from a datetime or POSIX seconds)."""
+    if not isinstance(t, datetime):
+        t = datetime.fromtimestamp(float(t), UTC)
+    return t.astimezone(UTC).isoformat(timespec="milliseconds").replace("+00:00", "Z")
+
+
+def parse_iso(text: str) -> datetime:
+    """Inverse of :func:`iso`."""
+    return datetime.fromisoformat(text.replace("Z", "+00:00"))
+
+
+@dataclass
+class SessionConfig:
+    """The settings of a session (everything needed to rebuild it and to write its file).
+
+    ``entry_unit`` is how the observer types angles (``deg``, ``gon`` or ``dms``); the session
+    file stores ``deg`` or ``gon`` (:attr:`angle_unit`).  ``mark_azimuth`` is in degrees
+    (geographic, of the azimuth mark).  ``expected_field`` D and I in degrees, F in nT.
+    """
+
+    station: Any = "NGK"
+    entry_unit: str = "deg"
+    sensor_sign: int = 1
+    expected_field: dict[str, float] = field(default_factory=dict)
+    mark_azimuth: float | None = None
+    observer: str = ""
+    pillar: str = ""
+    theodolite: str = ""
+    fluxgate: str = ""
+    field_f: float | None = None  # constant F (nT) when there is no scalar magnetometer
+    pillar_difference: float = 0.0  # nT added to the scalar F
+    variometer_orientation: str = "HEZ"
+    stale_after: float = 1.0  # s: a capture is refused when the newest S sample is older
+    capture_window: float = 1.0  # s: S is the mean over this window before the key press
+    notes: str = ""
+
+    @property
+    def angle_unit(self) -> str:
+        """Unit of the angles stored in events and in the session file."""
+        return "gon" if self.entry_unit == "gon" else "deg"
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> SessionConfig:
+        known = {f for f in cls.__dataclass_fields__}
+        return cls(**{k: v for k, v in d.items() if k in known})
+
+
+@dataclass
+class Reading:
+    """One DI reading as measured (angles in the session unit, S in nT)."""
+
+    id: int
+    position: int
+    label: str
+    time: str
+    hz: float
+    v: float
+    s: float
+    s_std: float | None = None
+    n: int = 1
+    source: str = "manual"
+    redo_of: int | None = None
+    superseded_by: int | None = None
+    aux: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def active(self) -> bool:
+        return self.superseded_by is None
+
+
+@dataclass
+class Mark:
+    """A reading on the azimuth mark (session unit)."""
+
+    hz: float
+    v: float
+    phase: str
+    time: str
+
+
+@dataclass(frozen=True)
+class Step:
+    """What the observer does next: ``kind`` is ``mark``, ``reading`` or ``done``."""
+
+    kind: str
+    position: int | None = None
+    phase: str | None = None
+    redo_of: int | None = None
+    text: str = ""
+
+
+@dataclass(frozen=True)
+class Capture:
+    """S captured from the fluxgate: mean (nT) over a window, its scatter, sample count, time."""
+
+    time: datetime
+    s: float
+    s_std: float
+    n: int
+
+
+class CaptureRefused(InputError):
+    """No fresh fluxgate data for a capture (the reading is refused, nothing else is lost)."""
+
+
+def capture_from_samples(
+    samples: list[Any], now: float, window: float = 1.0, stale_after: float = 1.0
+) -> Capture:
+    """Mean S over the samples of the last ``window`` seconds before ``now`` (POSIX s).
+
+    ``samples`` are objects with ``time`` (UTC datetime), ``values["s"]`` (nT) and ``status``.
+    The time of the capture is the mean sample time.  Refused (:class:`CaptureRefused`) when
+    the newest good sample is older than ``stale_after`` seconds or there is none.
+    """
+    good = [
+        x for x in samples if x.status == "ok" and "s" in x.values and math.isfinite(x.values["s"])
+    ]
+    if not good:
+        raise CaptureRefused("no fluxgate data: reading refused", source="fluxgate")
+    newest = max(x.time.timestamp() for x in good)
+    age = now - newest
+    if age > stale_after:
+        raise CaptureRefused(
+            f"fluxgate data are stale (newest sample {age:.1f} s old): reading refused",
+            source="fluxgate",
+        )
+    use = [x for x in good if now - window <= x.time.timestamp() <= now + 0.05]
+    if not use:
+        use = [max(good, key=lambda x: x.time)]
+    vals = [x.values["s"] for x in use]
+    ts = [x.time.timestamp() for x in use]
+    n = len(vals)
+    mean = sum(vals) / n
+    std = math.sqrt(sum((v - mean) ** 2 for v in vals) / (n - 1)) if n > 1 else 0.0
+    return Capture(datetime.fromtimestamp(sum(ts) / n, UTC), mean, std, n)
+
+
+def parse_circle(text: str, entry_unit: str, what: str) -> float:
+    """A typed circle reading in ``entry_unit`` to the session unit (deg, or gon for gon).
+
+    Raises :class:`InputError` naming the field when it is not an angle or out of range.
+    """
+    t = text.strip()
+    if not t:
+        raise InputError("is empty", source=what)
+    try:
+        deg = to_degrees(t, entry_unit)
+    except ValueError as err:
+        raise InputError(str(err), source=what) from None
+    if not 0.0 <= deg < 360.0:
+        full = FULL_CIRCLE[entry_unit]
+        raise InputError(f"{t} is out of range (0 to {full:g} {entry_unit})", source=what)
+    return deg / TO_DEG["gon"] if entry_unit == "gon" else deg
+
+
+def parse_s(text: str) -> float:
+    """A typed fluxgate reading in nT (|S| at most 100000)."""
+    try:
+        s = float(text.strip())
+    except ValueError:
+        raise InputError(f"{text.strip()!r} is not a number of nT", source="S") from None
+    if not math.isfinite(s) or abs(s) > 1e5:
+        raise InputError(f"{s:g} nT is out of range", source="S")
+    return s
+
+
+class Measurement:
+    """A session being measured, rebuilt from its events."""
+
+    def __init__(self) -> None:
+        self.config = SessionConfig()
+        self.scheme: Scheme | None = None
+        self.readings: list[Reading] = []
+        self.marks: list[Mark] = []
+        self.pending_redos: list[int] = []
+        self.skipped: set[int] = set()
+        self.statuses: dict[str, tuple[str, str]] = {}
+        self.finished = False
+        self.training: dict[str, Any] = {}
+        self.extra: dict[str, Any] = {}
+
+    # -- events ------------------------------------------------------------------------------
+
+    @classmethod
+    def from_events(cls, events: list[dict[str, Any]]) -> Measurement:
+        """Replay ``events`` (e.g. from :func:`diflux.journal.read_journal`)."""
+        m = cls()
+        for e in events:
+            m.apply(e)
+        return m
+
+    def apply(self, e: dict[str, Any]) -> None:
+        """Apply one event (unknown types are ignored, so newer journals still load)."""
+        kind = e.get("type")
+        if kind == "session":
+            self.config = SessionConfig.from_dict(e.get("config", {}))
+            self.scheme = Scheme.from_dict(e["scheme"])
+            self.training = dict(e.get("training") or {})
+        elif kind == "mark":
+            self.marks.append(Mark(float(e["hz"]), float(e["v"]), e["phase"], e["time"]))
+        elif kind == "reading":
+            r = Reading(
+                id=int(e["id"]),
+                position=int(e["position"]),
+                label=str(e.get("label", "")),
+                time=e["time"],
+                hz=float(e["hz"]),
+                v=float(e["v"]),
+                s=float(e["s"]),
+                s_std=e.get("s_std"),
+                n=int(e.get("n", 1)),
+                source=str(e.get("source", "manual")),
+                redo_of=e.get("redo_of"),
+                aux=dict(e.get("aux") or {}),
+            )
+            if r.redo_of is not None:
+                old = self.reading(int(r.redo_of))
+                if old is not None:
+                    old.superseded_by = r.id
+                if r.redo_of in self.pending_redos:
+                    self.pending_redos.remove(r.redo_of)
+            self.readings.append(r)
+        elif kind == "redo":
+            rid = int(e["id"])
+            if rid not in self.pending_redos:
+                self.pending_redos.append(rid)
+        elif kind == "skip":
+            self.skipped.add(int(e["position"]))
+        elif kind == "status":
+            self.statuses[str(e["instrument"])] = (str(e["state"]), str(e.get("reason", "")))
+        elif kind == "finish":
+            self.finished = True
+        elif kind == "note":
+            self.extra.setdefault("notes", []).append(str(e.get("text", "")))
+
+    def session_event(
+        self, config: SessionConfig, scheme: Scheme, training: dict[str, Any] | None = None
+    ) -> dict[str, Any]:
+        ev: dict[str, Any] = {"type": "session", "config": config.as_dict()}
+        ev["scheme"] = scheme.as_dict()
+        if training:
+            ev["training"] = training
+        return ev
+
+    def mark_event(self, hz: float, v: float, time: datetime | float) -> dict[str, Any]:
+        step = self.next_step()
+        phase = step.phase if step.kind == "mark" else ("after" if self.readings else "before")
+        return {"type": "mark", "hz": hz, "v": v, "phase": phase, "time": iso(time)}
+
+    def reading_event(
+        self,
+        hz: float,
+        v: float,
+        s: float,
+        time: datetime | float,
+        *,
+        s_std: float | None = None,
+        n: int = 1,
+        source: str = "manual",
+        aux: dict[str, float] | None = None,
+        position: int | None = None,
+        redo_of: int | None = None,
+    ) -> dict[str, Any]:
+        """The event of a new reading at the current step (or at ``position``)."""
+        step = self.next_step()
+        if position is None:
+            if step.kind != "reading":
+                raise InputError("no position is waiting for a reading", source="session")
+            position, redo_of = step.position, step.redo_of
+        assert self.scheme is not None and position is not None
+        label = self.scheme.positions[position].label
+        if redo_of is not None:
+            label = f"{label} (redo)"
+        return {
+            "type": "reading",
+            "id": max((r.id for r in self.readings), default=0) + 1,
+            "position": position,
+            "label": label,
+            "time": iso(time),
+            "hz": hz,
+            "v": v,
+            "s": s,
+            "s_std": s_std,
+            "n": n,
+            "source": source,
+            "redo_of": redo_of,
+            "aux": aux or {},
+        }
+
+    def redo_event(self, reading_id: int) -> dict[str, Any]:
+        r = self.reading(reading_id)
+        if r is None or not r.active:
+            raise InputError(f"reading {reading_id} cannot be redone", source="session")
+        return {"type": "redo", "id": reading_id}
+
+    # -- queries -----------------------------------------------------------------------------
+
+    def reading(self, reading_id: int) -> Reading | None:
+        for r in self.readings:
+            if r.id == reading_id:
+                return r
+        return None
+
+    @property
+    def active_readings(self) -> list[Reading]:
+        return [r for r in self.readings if r.active]
+
+    def marks_in(self, phase: str) -> list[Mark]:
+        return [m for m in self.marks if m.phase == phase]
+
+    def next_step(self) -> Step:
+        """The next thing to do: marks before, positions in order (redos first), marks after."""
+        if self.scheme is None:
+            return Step("done", text="no session")
+        if self.finished:
+            return Step("done", text="session finished")
+        if len(self.marks_in("before")) < self.scheme.marks_before:
+            k = len(self.marks_in("before"))
+            return Step("mark", phase="before", text=f"mark before, {_mark_face(k)}")
+        if self.pending_redos:
+            rid = self.pending_redos[0]
+            r = self.reading(rid)
+            if r is not None and r.active:
+                p = self.scheme.positions[r.position]
+                return Step("reading", r.position, redo_of=rid, text=f"REDO {p.label}")
+        done = {r.position for r in self.readings}
+        for i, p in enumerate(self.scheme.positions):
+            if i not in done and i not in self.skipped:
+                return Step("reading", i, text=f"position {p.label}")
+        if len(self.marks_in("after")) < self.scheme.marks_after:
+            k = len(self.marks_in("after"))
+            return Step("mark", phase="after", text=f"mark after, {_mark_face(k)}")
+        return Step("done", text="all positions measured: finish to save")
+
+    def hz_mark_left(self) -> float | None:
+        """Mean mark reading reduced to face left, in degrees (None without mark readings)."""
+        if not self.marks:
+            return None
+        unit = self.config.angle_unit
+        vals = []
+        for m in self.marks:
+            hz, v = m.hz * TO_DEG[unit], m.v * TO_DEG[unit]
+            vals.append(hz - 180.0 if 180.0 < v < 360.0 else hz)
+        x = sum(math.cos(math.radians(a)) for a in vals)
+        y = sum(math.sin(math.radians(a)) for a in vals)
+        return math.degrees(math.atan2(y, x)) % 360.0
+
+    def guess(self, solution: dict[str, Any] | None = None) -> FieldGuess | None:
+        """Field and instrument parameters for predictions: the live solution if any, else the
+        expected field of the configuration (None when neither is known)."""
+        c = self.config
+        F = c.field_f or c.expected_field.get("F") or 50000.0
+        if solution and solution.get("D") is not None:
+            return FieldGuess(
+                D=float(solution["D"]),
+                I=float(solution["I"]),
+                delta=float(solution.get("delta") or 0.0),
+                epsilon=float(solution.get("epsilon") or 0.0),
+                s_offset=float(solution.get("s_offset") or 0.0),
+                sensor_sign=float(c.sensor_sign),
+                F=float(solution.get("F") or F),
+            )
+        if "D" in c.expected_field and "I" in c.expected_field:
+            return FieldGuess(
+                D=float(c.expected_field["D"]),
+                I=float(c.expected_field["I"]),
+                sensor_sign=float(c.sensor_sign),
+                F=float(F),
+            )
+        return None
+
+    def prediction(
+        self, position: int, solution: dict[str, Any] | None = None
+    ) -> Prediction | None:
+        """Where S should vanish at scheme position ``position`` (degrees)."""
+        g = self.guess(solution)
+        if g is None or self.scheme is None:
+            return None
+        return predict(
+            self.scheme.positions[position], g, self.config.mark_azimuth, self.hz_mark_left()
+        )
+
+    def position(self, index: int) -> Position:
+        assert self.scheme is not None
+        return self.scheme.positions[index]
+
+    # -- the session file ----------------------------------------------------------------------
+
+    def to_session_mapping(self) -> dict[str, Any]:
+        """The session file mapping (contract of issue 2): active readings evaluated,
+        superseded ones kept with ``superseded: true``."""
+        c = self.config
+        unit = c.angle_unit
+        out: dict[str, Any] = {
+            "format": "diflux-session/1",
+            "station": c.station,
+            "angle_unit": unit,
+            "sensor_sign": int(c.sensor_sign),
+        }
+        if c.expected_field.get("D") is not None and c.expected_field.get("I") is not None:
+            out["expected_field"] = {
+                "D": float(c.expected_field["D"]),
+                "I": float(c.expected_field["I"]),
+            }
+        if self.marks and c.mark_azimuth is not None:
+            az = c.mark_azimuth / TO_DEG[unit]
+            out["mark"] = {
+                "azimuth": az,
+                "readings": [{"hz": m.hz, "v": m.v, "time": m.time} for m in self.marks],
+            }
+        rows = []
+        for r in self.readings:
+            row: dict[str, Any] = {
+                "time": r.time,
+                "hz": r.hz,
+                "v": r.v,
+                "s": r.s,
+                "label": r.label,
+            }
+            if r.s_std is not None:
+                row["s_std"] = r.s_std
+            if not r.active:
+                row["superseded"] = True
+            rows.append(row)
+        out["readings"] = rows
+        scalar = [{"time": r.time, "f": r.aux["f"]} for r in self._time_sorted() if "f" in r.aux]
+        if scalar and len(scalar) == len(self.readings):
+            out["scalar"] = {"samples": _unique_times(scalar)}
+            if c.pillar_difference:
+                out["pillar_difference"] = {"f": c.pillar_difference}
+        else:
+            f = c.field_f or c.expected_field.get("F")
+            if f is not None:
+                out["field"] = {"f": float(f)}
+        comps = ("h", "e", "z") if c.variometer_orientation == "HEZ" else ("x", "y", "z")
+        var = [
+            {"time": r.time, **{k: r.aux[k] for k in comps}}
+            for r in self._time_sorted()
+            if all(k in r.aux for k in comps)
+        ]
+        if var and len(var) == len(self.readings):
+            out["variometer"] = {
+                "orientation": c.variometer_orientation,
+                "samples": _unique_times(var),
+            }
+        for key in ("observer", "pillar", "theodolite", "fluxgate", "notes"):
+            val = getattr(c, key)
+            if val:
+                out[key] = val
+        meta: dict[str, Any] = {"scheme": self.scheme.name if self.scheme else None}
+        if self.scheme is not None and self.scheme.alpha is not None:
+            meta["alpha"] = self.scheme.alpha
+        if c.entry_unit == "dms":
+            meta["entry_unit"] = "dms"
+        out["meta"] = meta
+        return out
+
+    def _time_sorted(self) -> list[Reading]:
+        return sorted(self.readings, key=lambda r: parse_iso(r.time))
+
+
+def _unique_times(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    out: list[dict[str, Any]] = []
+    for row in rows:
+        if out and out[-1]["time"] == row["time"]:
+            continue
+        out.append(row)
+    return out
+
+
+def _mark_face(k: int) -> str:
+    return "face left (V near 90)" if k % 2 == 0 else "face right (V near 270)"
+
+
+# --------------------------------------------------------------------------------------------
+# live solve
+
+
+@dataclass
+class Solution:
+    """Outcome of a live solve: ``ok`` with the result mapping, or a message why not.
+
+    ``flagged`` lists reading ids the solver rejected or found suspicious ("redo now"), with the
+    reason; ``residuals`` maps reading id to residual (nT).
+    """
+
+    ok: bool
+    message: str = ""
+    result: dict[str, Any] = field(default_factory=dict)
+    residuals: dict[int, float] = field(default_factory=dict)
+    flagged: dict[int, str] = field(default_factory=dict)
+    n_used: int = 0
+
+
+def solve(m: Measurement, keep_all: bool = False) -> Solution:
+    """Evaluate the session so far with the core (:func:`diflux.evaluate`).
+
+    Needs at least :data:`MIN_READINGS` active readings; never raises for bad geometry or
+    non-convergence (the message says why).
+    """
+    active = m.active_readings
+    if len(active) < MIN_READINGS:
+        return Solution(False, f"{len(active)} of {MIN_READINGS} readings: no solution yet")
+    from diflux import evaluate  # the core; imported here to keep module import light
+
+    mapping = m.to_session_mapping()
+    try:
+        result = evaluate(mapping, keep_all=keep_all)
+    except InputError as err:
+        return Solution(False, str(err))
+    d = result.as_dict()
+    ids = [r.id for r in m.readings]
+    sol = Solution(ok=bool(d.get("D") is not None), result=d)
+    if not sol.ok:
+        sol.message = "; ".join(d.get("warnings") or []) or "no solution"
+    for row in d.get("readings") or []:
+        idx = int(row["index"])
+        if idx >= len(ids):
+            continue
+        rid = ids[idx]
+        reading = m.readings[idx]
+        if row.get("residual") is not None:
+            sol.residuals[rid] = float(row["residual"])
+        if reading.active and not row.get("used", True):
+            sol.flagged[rid] = str(row.get("reason") or "rejected by the solver")
+        if reading.active and row.get("used", True):
+            sol.n_used += 1
+    if not d.get("converged", True):
+        sol.message = "the solver did not converge"
+    return sol
+
+
+def quality_verdict(sol: Solution) -> str:
+    """A short verdict from sigma_S (seed 4.1.1: a good set has residuals of about 2 nT)."""
+    if not sol.ok:
+        return "no solution"
+    sig = sol.result.get("sigma_s")
+    if sig is None:
+        return "no error estimate"
+    if sol.flagged:
+        return f"check: {len(sol.flagged)} reading(s) flagged for a redo"
+    if sig <= 3.0:
+        return f"good (sigma_S {sig:.1f} nT)"
+    if sig <= 10.0:
+        return f"fair (sigma_S {sig:.1f} nT): disturbed field or timing?"
+    return f"poor (sigma_S {sig:.1f} nT): look for a blunder"
+
+
+def phi_hint(m: Measurement, position: int, solution: dict[str, Any] | None) -> str:
+    """Text for the guidance line: the expected horizontal (and vertical) circle reading."""
+    pred = m.prediction(position, solution)
+    if pred is None:
+        return "no zero of S expected here (tilt too steep)"
+    unit = m.config.angle_unit
+    src = "solution" if solution and solution.get("D") is not None else "expected field"
+    if pred.hz is None:
+        return f"S = 0 expected at azimuth {pred.phi:.2f} deg ({src}; read the mark first)"
+    if m.position(position).adjust == "v":
+        return (
+            f"set Hz {pred.hz / TO_DEG[unit]:.3f}; S = 0 expected near V "
+            f"{pred.xi / TO_DEG[unit]:.3f} {unit} ({src})"
+        )
+    return f"S = 0 expected near Hz {pred.hz / TO_DEG[unit]:.3f} {unit} ({src})"
+
+
+__all__ = [
+    "Capture",
+    "CaptureRefused",
+    "Mark",
+    "Measurement",
+    "Reading",
+    "SessionConfig",
+    "Solution",
+    "Step",
+    "capture_from_samples",
+    "hz_from_phi",
+    "iso",
+    "parse_circle",
+    "parse_s",
+    "phi_hint",
+    "quality_verdict",
+    "solve",
+]
