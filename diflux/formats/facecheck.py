@@ -1,0 +1,137 @@
+"""Checks of legacy-file conventions against the expected field (used by the importers).
+
+Legacy files record the mark as "up"/"down" without saying which telescope face that is, and
+zero-field sets carry no field sense.  Swapping the mark face turns every mark-referenced
+pointing direction by 180 deg about the vertical: the set then fits (D + 180, I) exactly as
+well, so only the expected field (IGRF or the station's approximate D, I) can decide.
+
+:func:`mark_face_swapped` fits the plane through the pointing vectors (seed 3.1.4) for both
+face assignments and reports which one puts the field line nearer the expected field.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from diflux.angles import TO_DEG
+
+
+def expected_field_igrf(
+    latitude: float, longitude: float, elevation_m: float | None, when: np.datetime64
+) -> tuple[float, float] | None:
+    """IGRF declination and inclination (degrees) at a place and time, or None if unavailable."""
+    try:
+        import datetime as _dt  # noqa: PLC0415
+
+        import ppigrf  # noqa: PLC0415 - optional at run time
+
+        ts = np.datetime64(when, "s").astype("datetime64[s]").astype(object)
+        if not isinstance(ts, _dt.datetime):
+            return None
+        be, bn, bu = ppigrf.igrf(longitude, latitude, (elevation_m or 0.0) / 1000.0, ts)
+        be, bn, bu = (float(np.ravel(x)[0]) for x in (be, bn, bu))
+    except Exception:  # noqa: BLE001 - IGRF is a convenience; the caller warns when it is absent
+        return None
+    d = math.degrees(math.atan2(be, bn))
+    i = math.degrees(math.atan2(-bu, math.hypot(be, bn)))
+    return d, i
+
+
+def _unit(d_deg: float, i_deg: float) -> np.ndarray:
+    d, i = math.radians(d_deg), math.radians(i_deg)
+    return np.array([math.cos(i) * math.cos(d), math.cos(i) * math.sin(d), math.sin(i)])
+
+
+def _pointing(phi: np.ndarray, xi: np.ndarray) -> np.ndarray:
+    return np.stack([np.cos(phi) * np.sin(xi), np.sin(phi) * np.sin(xi), -np.cos(xi)], axis=-1)
+
+
+def _mark_left(mark: Mapping, unit: str) -> float | None:
+    """Face-left circle reading of the mark (degrees) from readings with their face."""
+    k = TO_DEG[unit]
+    half = 180.0
+    vals = []
+    for r in mark.get("readings", []):
+        hz = float(r["hz"]) * k
+        v = float(r["v"]) * k % 360.0
+        face_right = v > 180.0
+        vals.append(math.radians(hz - half if face_right else hz))
+    if not vals:
+        return None
+    return math.degrees(math.atan2(np.mean(np.sin(vals)), np.mean(np.cos(vals))))
+
+
+def line_angle_to_expected(session: Mapping, expected: tuple[float, float]) -> float | None:
+    """Angle (deg) between the plane-fit field line of a session and the expected field.
+
+    Only readings referenced to the mark are used (``meridian`` readings need D).  The fitted
+    normal has no sense; it is signed like the expected vertical component (a face swap turns
+    the field about the vertical, it does not change the sign of I) and its angle to the
+    expected unit vector is returned.  None when the geometry cannot tell (fewer than three
+    mark-referenced readings, or all of them on one line).
+    """
+    unit = session.get("angle_unit", "deg")
+    k = TO_DEG.get(unit, 1.0)
+    mark = session.get("mark")
+    if not mark:
+        return None
+    left = _mark_left(mark, unit)
+    if left is None:
+        return None
+    az = float(mark["azimuth"]) * k
+    rows = [r for r in session.get("readings", []) if not r.get("meridian")]
+    if len(rows) < 3:
+        return None
+    hz = np.radians(np.array([float(r["hz"]) * k for r in rows]))
+    xi = np.radians(np.array([float(r["v"]) * k for r in rows]))
+    phi = hz - math.radians(left) + math.radians(az)
+    p = _pointing(phi, xi)
+    _, sv, vt = np.linalg.svd(p - 0.0, full_matrices=False)
+    if sv.size < 3 or sv[1] < 0.05 * sv[0]:
+        return None  # all pointing vectors on one line: no plane
+    n = vt[-1]
+    b = _unit(*expected)
+    if np.sign(n[2]) != np.sign(b[2]) and abs(b[2]) > 1e-3:
+        n = -n
+    return math.degrees(math.acos(max(-1.0, min(1.0, float(n @ b)))))
+
+
+def swap_mark_faces(session: dict) -> dict:
+    """A copy of ``session`` with every mark reading's face swapped (v -> 360 - v style)."""
+    unit = session.get("angle_unit", "deg")
+    full = 400.0 if unit == "gon" else 360.0
+    new = dict(session)
+    mark = dict(session["mark"])
+    mark["readings"] = [
+        {**r, "v": (full - float(r["v"])) % full} for r in session["mark"]["readings"]
+    ]
+    new["mark"] = mark
+    return new
+
+
+def mark_face_swapped(
+    session: dict, expected: tuple[float, float] | None, tolerance_deg: float = 20.0
+) -> tuple[bool, str | None]:
+    """Decide with the expected field whether the mark faces of ``session`` must be swapped.
+
+    Returns ``(swap, message)``; the message (for a warning) says what was decided and why,
+    or is None when nothing could or needed to be said.
+    """
+    if expected is None:
+        return False, None
+    a_kept = line_angle_to_expected(session, expected)
+    if a_kept is None:
+        return False, None
+    a_swap = line_angle_to_expected(swap_mark_faces(session), expected)
+    if a_swap is None:
+        return False, None
+    if a_kept > tolerance_deg and a_swap < a_kept:
+        return True, (
+            f"mark faces swapped: with the file's convention the field would lie {a_kept:.0f} deg "
+            f"from the expected field (D {expected[0]:.1f}, I {expected[1]:.1f}), swapped "
+            f"{a_swap:.1f} deg"
+        )
+    return False, None

@@ -1,0 +1,309 @@
+"""IAGA-2002 magnetometer data files: a fast reader and a writer.
+
+The reader handles 1-second and 1-minute files (any fixed interval), plain or inside a ``.zip``,
+with any element set (HEZF, XYZF, HDZF, ...), LF or CRLF line ends; the missing-value markers
+99999 and 88888 become NaN.  Data lines are parsed with vectorised numpy (a one-day 1-second
+file of 86 400 lines takes a few tens of milliseconds); a file whose lines do not share one
+layout falls back to a line-by-line parse that names the first bad line.
+
+Format: https://www.ngdc.noaa.gov/IAGA/vdat/IAGA2002/iaga2002format.html
+"""
+
+from __future__ import annotations
+
+import io
+import re
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from diflux.errors import InputError
+from diflux.formats.series import FieldSeries, missing_to_nan
+
+__all__ = ["read_iaga2002", "parse_iaga2002", "write_iaga2002", "looks_like_iaga2002"]
+
+_DATE_RE = re.compile(r"\d{4}-\d\d-\d\d")
+_TIME_RE = re.compile(r"\d\d:\d\d:\d\d(\.\d{1,6})?")
+_DIGIT_COLS = (0, 1, 2, 3, 5, 6, 8, 9, 11, 12, 14, 15, 17, 18)
+_SEP_COLS = {4: b"-", 7: b"-", 10: b" ", 13: b":", 16: b":"}
+
+
+def looks_like_iaga2002(head: bytes) -> bool:
+    """True when the first bytes of a file look like an IAGA-2002 header."""
+    return b"Format" in head[:200] and b"IAGA-2002" in head[:200].upper()
+
+
+def _read_bytes(path: Path) -> bytes:
+    try:
+        if path.suffix.lower() == ".zip":
+            with zipfile.ZipFile(path) as zf:
+                names = [n for n in zf.namelist() if not n.endswith("/")]
+                if not names:
+                    raise InputError("the zip archive is empty", source=str(path))
+                data_names = [
+                    n for n in names if n.lower().endswith((".sec", ".min", ".txt", ".iaga"))
+                ]
+                return zf.read((data_names or names)[0])
+        return path.read_bytes()
+    except (OSError, zipfile.BadZipFile) as err:
+        raise InputError(f"cannot read: {err}", source=str(path)) from None
+
+
+def read_iaga2002(path: str | Path) -> FieldSeries:
+    """Read an IAGA-2002 file (plain or ``.zip``) into a :class:`FieldSeries`.
+
+    Raises :class:`InputError` naming the file and line on malformed content.
+    """
+    p = Path(path)
+    return parse_iaga2002(_read_bytes(p), source=str(p))
+
+
+def _header_lines(
+    data: bytes, source: str
+) -> tuple[dict[str, str], list[str], list[str], int, int]:
+    """Parse the header; return (fields, comments, column names, data offset, line number)."""
+    header: dict[str, str] = {}
+    comments: list[str] = []
+    pos = 0
+    lineno = 0
+    n = len(data)
+    while pos < n:
+        end = data.find(b"\n", pos)
+        if end < 0:
+            end = n
+        raw = data[pos:end].rstrip(b"\r")
+        lineno += 1
+        pos = end + 1
+        try:
+            line = raw.decode("ascii")
+        except UnicodeDecodeError:
+            line = raw.decode("latin-1")
+        stripped = line.strip()
+        if not stripped:
+            continue
+        if stripped.startswith("DATE"):
+            cols = stripped.rstrip("|").split()
+            if len(cols) < 4 or cols[1] != "TIME" or cols[2] != "DOY":
+                raise InputError(
+                    "column header must read 'DATE TIME DOY <elements>'",
+                    source=source,
+                    where=f"line {lineno}",
+                )
+            return header, comments, cols[3:], pos, lineno
+        if stripped.startswith("#"):
+            comments.append(stripped.lstrip("#").strip().rstrip("|").strip())
+            continue
+        body = line.rstrip().rstrip("|")
+        key = body[:24].strip()
+        value = body[24:].strip()
+        if not key:
+            raise InputError(
+                "header line without a field name", source=source, where=f"line {lineno}"
+            )
+        header[key] = value
+    raise InputError(
+        "no 'DATE TIME DOY ...' column header: not an IAGA-2002 file or truncated",
+        source=source,
+    )
+
+
+def _element_letters(cols: list[str], station: str, source: str, lineno: int) -> list[str]:
+    letters = []
+    for c in cols:
+        if station and c.upper().startswith(station.upper()) and len(c) > len(station):
+            letters.append(c[len(station) :].upper())
+        else:
+            letters.append(c[-1].upper())
+    if len(set(letters)) != len(letters):
+        raise InputError(
+            f"repeated element in {' '.join(cols)}", source=source, where=f"line {lineno}"
+        )
+    return letters
+
+
+def _float_or_none(text: str | None) -> float | None:
+    try:
+        return float(text) if text not in (None, "") else None
+    except ValueError:
+        return None
+
+
+def parse_iaga2002(data: bytes, source: str = "<iaga2002>") -> FieldSeries:
+    """Parse IAGA-2002 content (bytes) into a :class:`FieldSeries` (see :func:`read_iaga2002`)."""
+    header, comments, cols, offset, hdr_line = _header_lines(data, source)
+    station = header.get("IAGA Code", header.get("IAGA CODE", "")).strip()
+    letters = _element_letters(cols, station, source, hdr_line)
+    body = data[offset:]
+    times, values = _parse_fast(body, len(letters))
+    if times is None:
+        times, values = _parse_slow(body, len(letters), source, hdr_line)
+    if times.shape[0] == 0:
+        raise InputError("no data lines after the column header", source=source)
+    if times.shape[0] > 1:
+        dt = np.diff(times).astype(np.int64)
+        if (dt <= 0).any():
+            k = int(np.argmax(dt <= 0)) + 1
+            raise InputError(
+                "time stamps not increasing", source=source, where=f"line {hdr_line + 1 + k}"
+            )
+    missing_to_nan(values)
+    if header.get("Comment"):
+        comments.append(header["Comment"])
+    return FieldSeries(
+        times=times,
+        values={el: values[:, i].copy() for i, el in enumerate(letters)},
+        station=station,
+        latitude=_float_or_none(header.get("Geodetic Latitude")),
+        longitude=_float_or_none(header.get("Geodetic Longitude")),
+        elevation=_float_or_none(header.get("Elevation")),
+        data_type=header.get("Data Type", ""),
+        interval=header.get("Data Interval Type", ""),
+        source=source,
+        header={**header, "comments": "\n".join(comments)},
+    )
+
+
+def _parse_fast(body: bytes, ncols: int) -> tuple[np.ndarray | None, np.ndarray]:
+    """Vectorised parse of fixed-layout data lines; (None, empty) when the layout is irregular."""
+    empty = np.empty((0, ncols))
+    body = body.rstrip(b"\r\n\t ")
+    if not body:
+        return np.empty(0, "datetime64[ms]"), empty
+    first_end = body.find(b"\n")
+    width = (first_end if first_end >= 0 else len(body)) + 1
+    body = body + b"\n"
+    if len(body) % width or width < 30:
+        return None, empty
+    a = np.frombuffer(body, dtype=np.uint8).reshape(-1, width)
+    if (a[:, -1] != ord("\n")).any():
+        return None, empty
+    for col, ch in _SEP_COLS.items():
+        if (a[:, col] != ch[0]).any():
+            return None, empty
+    digits = a[:, _DIGIT_COLS].astype(np.int64) - ord("0")
+    if ((digits < 0) | (digits > 9)).any():
+        return None, empty
+    # fractional seconds: ".fff" at columns 19-22 (optional in some writers)
+    if a[0, 19] == ord("."):
+        frac = a[:, 20:23].astype(np.int64) - ord("0")
+        if (a[:, 19] != ord(".")).any() or ((frac < 0) | (frac > 9)).any():
+            return None, empty
+        ms = frac[:, 0] * 100 + frac[:, 1] * 10 + frac[:, 2]
+    else:
+        ms = np.zeros(a.shape[0], dtype=np.int64)
+    try:
+        days = np.ascontiguousarray(a[:, 0:10]).view("S10").ravel().astype("datetime64[D]")
+    except ValueError:
+        return None, empty
+    hh = digits[:, 8] * 10 + digits[:, 9]
+    mm = digits[:, 10] * 10 + digits[:, 11]
+    ss = digits[:, 12] * 10 + digits[:, 13]
+    if (hh > 23).any() or (mm > 59).any() or (ss > 60).any():
+        return None, empty
+    times = days.astype("datetime64[ms]") + ((hh * 60 + mm) * 60 + ss) * 1000 + ms
+    # numbers after the time stamp: DOY and the elements
+    rest = np.ascontiguousarray(a[:, 23:]).tobytes()
+    try:
+        nums = np.fromstring(rest, dtype=np.float64, sep=" ")  # noqa: NPY201 - text mode is fine
+    except ValueError:
+        return None, empty
+    if nums.size != a.shape[0] * (ncols + 1):
+        return None, empty
+    nums = nums.reshape(a.shape[0], ncols + 1)
+    if not np.isfinite(nums).all():
+        return None, empty
+    return times, nums[:, 1:]
+
+
+def _parse_slow(
+    body: bytes, ncols: int, source: str, hdr_line: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Line-by-line parse; raises InputError naming the first bad line."""
+    times: list[np.datetime64] = []
+    rows: list[list[float]] = []
+    for k, raw in enumerate(body.split(b"\n")):
+        lineno = hdr_line + 1 + k
+        line = raw.decode("latin-1").strip()
+        if not line:
+            continue
+        parts = line.split()
+        where = f"line {lineno}"
+        if len(parts) != ncols + 3:
+            raise InputError(
+                f"expected date, time, day of year and {ncols} values, found {len(parts)} fields",
+                source=source,
+                where=where,
+            )
+        try:
+            if not (_DATE_RE.fullmatch(parts[0]) and _TIME_RE.fullmatch(parts[1])):
+                raise ValueError
+            t = np.datetime64(f"{parts[0]}T{parts[1]}", "ms")
+        except ValueError:
+            raise InputError(
+                f"bad date/time {parts[0]} {parts[1]!r}", source=source, where=where
+            ) from None
+        try:
+            vals = [float(x) for x in parts[3:]]
+        except ValueError:
+            raise InputError(
+                f"non-numeric value in {' '.join(parts[3:])!r}", source=source, where=where
+            ) from None
+        if not all(np.isfinite(vals)):
+            raise InputError("value is not finite", source=source, where=where)
+        times.append(t)
+        rows.append(vals)
+    arr = np.array(rows, dtype=np.float64).reshape(len(rows), ncols)
+    return np.array(times, dtype="datetime64[ms]"), arr
+
+
+def write_iaga2002(path: str | Path | io.TextIOBase, series: FieldSeries) -> None:
+    """Write a :class:`FieldSeries` as IAGA-2002 (four elements; NaN written as 99999.00).
+
+    Elements beyond the first four are dropped, fewer are padded with 88888 (not recorded)
+    columns.
+    """
+    letters = list(series.values)[:4]
+    pads = [e for e in "FGSXYW" if e not in letters]
+    while len(letters) < 4:
+        letters.append(pads.pop(0))  # IAGA-2002 always has four columns; padding is 88888
+    code = (series.station or "XXX")[:3].upper()
+    hdr = [
+        ("Format", "IAGA-2002"),
+        ("Source of Data", series.header.get("Source of Data", "diflux")),
+        ("Station Name", series.header.get("Station Name", code)),
+        ("IAGA Code", code),
+        ("Geodetic Latitude", "" if series.latitude is None else f"{series.latitude:.3f}"),
+        ("Geodetic Longitude", "" if series.longitude is None else f"{series.longitude:.3f}"),
+        ("Elevation", "" if series.elevation is None else f"{series.elevation:.0f}"),
+        ("Reported", "".join(letters).strip()),
+        ("Sensor Orientation", series.header.get("Sensor Orientation", "")),
+        ("Digital Sampling", series.header.get("Digital Sampling", "")),
+        ("Data Interval Type", series.interval or ""),
+        ("Data Type", series.data_type or "variation"),
+    ]
+    out = [f" {k:<23}{v:<44}|" for k, v in hdr]
+    colnames = "".join(f"{code + e:<10}" for e in letters)
+    out.append(f"DATE       TIME         DOY     {colnames}|".replace("      |", "   |", 1))
+    n = len(series)
+    cols = []
+    for e in letters:
+        if e in series.values:
+            v = np.asarray(series.values[e], dtype=float)
+            v = np.where(np.isfinite(v), v, 99999.0)
+        else:
+            v = np.full(n, 88888.0)
+        cols.append(v)
+    t = series.times.astype("datetime64[ms]")
+    days = t.astype("datetime64[D]")
+    doy = (days - days.astype("datetime64[Y]")).astype(int) + 1
+    stamps = np.datetime_as_string(t, unit="ms")
+    lines = [
+        f"{s[:10]} {s[11:23]} {d:03d}   " + "".join(f"{c[i]:10.2f}" for c in cols)
+        for i, (s, d) in enumerate(zip(stamps, doy, strict=True))
+    ]
+    text = "\n".join(out + lines) + "\n"
+    if isinstance(path, io.TextIOBase):
+        path.write(text)
+    else:
+        Path(path).write_text(text, encoding="ascii")

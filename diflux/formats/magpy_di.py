@@ -1,0 +1,431 @@
+"""MagPy DI text files ("# MagPy Absolutes"): reader, conversion to a diflux session, writer.
+
+Layout (geomagpy's ``abs_read`` / ``get_data_list``)::
+
+    # MagPy Absolutes
+    # Abs-Observer: Herzog
+    # Abs-TheoUnit: deg                  (deg or gon; every angle in the file)
+    # Abs-AzimuthMark: 180.1372
+    ...                                  (more "# Abs-Key: value" lines)
+    Miren:
+    m1 m2 m3 m4 m5 m6 m7 m8              mark readings: down, down, up, up before D, the same after
+    Positions:
+    2018-08-29_07:42:00  hz  v  S        16 lines (8 declination, 8 inclination) + the scale test
+    PPM:
+    2018-08-29_07:42:00  F               optional scalar readings
+    Result:
+    ...                                  free text, ignored
+
+"up"/"down" means sensor up/down: the mark's "up" readings are taken in the face of the first
+four declination lines.  The inclination block gives the horizontal circle either as the real
+reading or as 0/180 (0/200 gon) meaning "set to the magnetic meridian" (``meridian: true``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from diflux.errors import InputError
+from diflux.formats import facecheck
+from diflux.formats.series import FieldSeries, iso_time
+
+__all__ = [
+    "MagpyDI",
+    "MagpyPosition",
+    "read_magpy_di",
+    "parse_magpy_di",
+    "magpy_to_session",
+    "session_to_magpy",
+    "write_magpy_di",
+    "looks_like_magpy_di",
+]
+
+HALF = {"deg": 180.0, "gon": 200.0}
+FULL = {"deg": 360.0, "gon": 400.0}
+
+
+@dataclass
+class MagpyPosition:
+    """One ``Positions:`` line: time (datetime64[ms] UTC), circle readings (file unit), S (nT)."""
+
+    time: np.datetime64
+    hz: float
+    v: float
+    s: float
+    line: int
+
+
+@dataclass
+class MagpyDI:
+    """Content of a MagPy DI file; angles in ``unit`` (deg or gon)."""
+
+    header: dict[str, str]
+    unit: str
+    azimuth: float
+    miren: list[float]
+    positions: list[MagpyPosition]
+    ppm: list[tuple[np.datetime64, float]] = field(default_factory=list)
+    result: list[str] = field(default_factory=list)
+    source: str = ""
+
+
+def looks_like_magpy_di(head: str) -> bool:
+    """True when a file's first characters look like a MagPy DI file."""
+    return "# MagPy Absolutes" in head[:200] or ("Miren:" in head and "Positions:" in head)
+
+
+def read_magpy_di(path: str | Path) -> MagpyDI:
+    """Read a MagPy DI text file; :class:`InputError` names the file and line on bad content."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8", errors="replace")
+    except OSError as err:
+        raise InputError(f"cannot read: {err.strerror or err}", source=str(p)) from None
+    return parse_magpy_di(text, source=str(p))
+
+
+def _time(text: str, source: str, where: str) -> np.datetime64:
+    t = text.strip().replace("_", "T")
+    try:
+        if "T" not in t or len(t) < 16:
+            raise ValueError
+        return np.datetime64(t, "ms")
+    except ValueError:
+        raise InputError(
+            f"bad time {text!r} (expected YYYY-MM-DD_hh:mm:ss)", source=source, where=where
+        ) from None
+
+
+def _num(text: str, what: str, source: str, where: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        raise InputError(f"{what} {text!r} is not a number", source=source, where=where) from None
+    if not math.isfinite(x):
+        raise InputError(f"{what} {text!r} is not finite", source=source, where=where)
+    return x
+
+
+def parse_magpy_di(text: str, source: str = "<magpy>") -> MagpyDI:
+    """Parse the text of a MagPy DI file (see the module docstring for the layout)."""
+    header: dict[str, str] = {}
+    miren: list[float] = []
+    positions: list[MagpyPosition] = []
+    ppm: list[tuple[np.datetime64, float]] = []
+    result: list[str] = []
+    section = None
+    seen: set[str] = set()
+    for lineno, raw in enumerate(text.splitlines(), start=1):
+        line = raw.strip()
+        where = f"line {lineno}"
+        if not line:
+            continue
+        if line.startswith("#"):
+            body = line.lstrip("#").strip()
+            if body.startswith("Abs-") and ":" in body:
+                key, _, value = body[4:].partition(":")
+                header[key.strip()] = value.strip()
+            continue
+        low = line.rstrip(":").strip().lower()
+        if line.endswith(":") and low in ("miren", "positions", "ppm", "result"):
+            section = low
+            seen.add(section)
+            continue
+        if section is None:
+            raise InputError(
+                f"unexpected text {line[:40]!r} before the 'Miren:' block",
+                source=source,
+                where=where,
+            )
+        if section == "result":
+            result.append(raw)
+            continue
+        parts = line.split()
+        if section == "miren":
+            miren.extend(_num(x, "mark reading", source, where) for x in parts)
+        elif section == "positions":
+            if len(parts) < 4:
+                raise InputError(
+                    f"a position needs 'time hz v S', found {len(parts)} field(s)",
+                    source=source,
+                    where=where,
+                )
+            positions.append(
+                MagpyPosition(
+                    time=_time(parts[0], source, where),
+                    hz=_num(parts[1], "horizontal circle", source, where),
+                    v=_num(parts[2], "vertical circle", source, where),
+                    s=_num(parts[3], "fluxgate reading", source, where),
+                    line=lineno,
+                )
+            )
+        elif section == "ppm":
+            if len(parts) < 2:
+                raise InputError("a PPM line needs 'time F'", source=source, where=where)
+            f = _num(parts[1], "F", source, where)
+            if not 1000.0 < f < 100000.0:
+                raise InputError(f"F = {f} nT is not a field value", source=source, where=where)
+            ppm.append((_time(parts[0], source, where), f))
+    for block in ("miren", "positions"):
+        if block not in seen:
+            raise InputError(f"no '{block.capitalize()}:' block", source=source)
+    unit = header.get("TheoUnit", "deg").strip().lower() or "deg"
+    if unit in ("degree", "degrees"):
+        unit = "deg"
+    if unit not in HALF:
+        raise InputError(f"unknown Abs-TheoUnit {unit!r} (deg or gon)", source=source)
+    if "AzimuthMark" not in header or not header["AzimuthMark"]:
+        raise InputError("no '# Abs-AzimuthMark:' header (the mark's azimuth)", source=source)
+    az = _num(header["AzimuthMark"], "Abs-AzimuthMark", source, "header")
+    full = FULL[unit]
+    if not 0.0 <= az < full:
+        raise InputError(f"mark azimuth {az} outside 0..{full:g} {unit}", source=source)
+    if len(miren) not in (2, 4, 8):
+        raise InputError(
+            f"'Miren:' needs 8 mark readings (down, down, up, up, twice), found {len(miren)}",
+            source=source,
+        )
+    if len(positions) not in (16, 17):
+        raise InputError(
+            f"'Positions:' needs 16 lines (8 declination, 8 inclination) and optionally the "
+            f"scale test, found {len(positions)}",
+            source=source,
+        )
+    for value, what in [(m, "mark reading") for m in miren] + [
+        (x, "circle reading") for p in positions for x in (p.hz, p.v)
+    ]:
+        if not -full <= value <= 2 * full:
+            raise InputError(f"{what} {value} out of range for unit {unit}", source=source)
+    for p in positions:
+        if abs(p.s) > 100000.0:
+            raise InputError(
+                f"fluxgate reading {p.s} nT is absurd", source=source, where=f"line {p.line}"
+            )
+    return MagpyDI(header, unit, az, miren, positions, ppm, result, source)
+
+
+def _is_face_left(v: float, unit: str) -> bool:
+    return (v % FULL[unit]) < HALF[unit]
+
+
+def magpy_to_session(
+    di: MagpyDI,
+    variometer: FieldSeries | None = None,
+    scalar: FieldSeries | None = None,
+    station: str | dict | None = None,
+    expected_field: tuple[float, float] | None = None,
+    margin_s: float = 60.0,
+    sensor_sign: int = 1,
+) -> tuple[dict, list[str]]:
+    """Convert a MagPy DI file to a diflux session mapping; returns ``(session, warnings)``.
+
+    ``variometer`` and ``scalar`` series (IAGA-2002 or ImagCDF) are cut to the readings' time
+    span plus ``margin_s`` seconds (at least three samples of the series) on either side.  F
+    comes from ``scalar``, else from the file's PPM block, else from the variometer file's F
+    column.  ``expected_field`` (D, I in degrees) or, failing that, IGRF at the variometer
+    station decides the mark face when the file leaves it open or contradicts the field.
+    """
+    warnings: list[str] = []
+    unit = di.unit
+    half = HALF[unit]
+    src = di.source
+    pos = sorted(di.positions, key=lambda p: p.time)
+    if [p.line for p in pos] != [p.line for p in di.positions]:
+        warnings.append(f"{src}: positions were not in time order; sorted by time")
+    dec, inc = di.positions[:8], di.positions[8:16]
+
+    # --- faces of the mark: "up" readings share the face of declination lines 1-4
+    up_faces = {_is_face_left(p.v, unit) for p in dec[:4]}
+    down_faces = {_is_face_left(p.v, unit) for p in dec[4:8]}
+    if len(up_faces) == 1 and len(down_faces) == 1 and up_faces != down_faces:
+        up_left = up_faces.pop()
+        face_from_file = True
+    else:
+        up_left = True
+        face_from_file = False
+    v_left, v_right = half / 2, 3 * half / 2
+    n = len(di.miren)
+    pattern = {8: "dduudduu", 4: "dduu", 2: "du"}[n]
+    mark_readings = []
+    for m, kind in zip(di.miren, pattern, strict=True):
+        left = up_left if kind == "u" else not up_left
+        mark_readings.append({"hz": m, "v": v_left if left else v_right})
+
+    # --- readings; the inclination block may be relative to the magnetic meridian
+    def on_meridian(p: MagpyPosition) -> bool:
+        r = p.hz % FULL[unit]
+        return min(abs(r), abs(r - half), abs(r - FULL[unit])) < 1e-9
+
+    meridian = all(on_meridian(p) for p in inc)
+    labels = [f"D{i}" for i in range(1, 9)] + [f"I{i}" for i in range(1, 9)] + ["scale"]
+    index = {id(p): i for i, p in enumerate(di.positions)}
+    readings = []
+    for p in pos:
+        i = index[id(p)]
+        r = {"time": iso_time(p.time), "hz": p.hz, "v": p.v, "s": p.s, "label": labels[i]}
+        if i >= 8 and meridian and on_meridian(p):
+            r["meridian"] = True
+        readings.append(r)
+    if meridian:
+        warnings.append(
+            f"{src}: inclination readings give the horizontal circle as 0/{half:g} "
+            "(set to the magnetic meridian): imported with meridian: true"
+        )
+    if len(di.positions) == 17:
+        p17 = di.positions[16]
+        if abs(p17.v - inc[-1].v) > 2.0 * half / 180.0:
+            warnings.append(
+                f"{src}: line {p17.line}: scale test differs from the last inclination line by "
+                f"{abs(p17.v - inc[-1].v):.4f} {unit} in the vertical circle"
+            )
+
+    t_first = min(p.time for p in di.positions)
+    t_last = max(p.time for p in di.positions)
+    session: dict = {
+        "format": "diflux-session/1",
+        "station": station or (variometer.station_block() if variometer is not None else "XXX"),
+        "angle_unit": unit,
+        "sensor_sign": int(sensor_sign),
+        "mark": {"azimuth": di.azimuth, "readings": mark_readings},
+        "readings": readings,
+        "reference_time": iso_time(di.positions[0].time),
+        "source": {"format": "magpy-di", "file": src, **{k: v for k, v in di.header.items()}},
+    }
+    if expected_field is not None:
+        session["expected_field"] = {"D": float(expected_field[0]), "I": float(expected_field[1])}
+
+    # --- field data
+    def span(series: FieldSeries) -> tuple[np.datetime64, np.datetime64]:
+        step = np.median(np.diff(series.times)).astype(np.int64) if len(series) > 1 else 1000
+        m = np.timedelta64(int(max(margin_s * 1000, 3 * int(step))), "ms")
+        return t_first - m, t_last + m
+
+    if variometer is not None:
+        a, b = span(variometer)
+        session["variometer"] = variometer.variometer_block(a, b)
+    if scalar is not None:
+        a, b = span(scalar)
+        session["scalar"] = scalar.scalar_block(a, b)
+    elif di.ppm:
+        session["scalar"] = {"samples": [{"time": iso_time(t), "f": f} for t, f in di.ppm]}
+    elif variometer is not None and ("F" in variometer.values or "S" in variometer.values):
+        a, b = span(variometer)
+        session["scalar"] = variometer.scalar_block(a, b)
+        warnings.append(
+            f"{src}: F taken from the F column of the variometer file {variometer.source} "
+            "(no pillar difference)"
+        )
+    else:
+        raise InputError(
+            "no total field: give --scalar FILE, a PPM block, or a variometer file with F",
+            source=src,
+        )
+    session["pillar_difference"] = {"f": 0.0}
+
+    # --- check the mark face against the expected field
+    expected = expected_field
+    if expected is None and variometer is not None and variometer.latitude is not None:
+        expected = facecheck.expected_field_igrf(
+            variometer.latitude, variometer.longitude, variometer.elevation, t_first
+        )
+    swap, msg = facecheck.mark_face_swapped(session, expected)
+    if swap:
+        session = facecheck.swap_mark_faces(session)
+        warnings.append(f"{src}: {msg}")
+    elif not face_from_file:
+        warnings.append(
+            f"{src}: the declination lines do not tell the face of the mark's 'up' readings; "
+            "taken as face left"
+            + ("" if expected is None else " (consistent with the expected field)")
+        )
+    return session, warnings
+
+
+def session_to_magpy(session: dict, observer: str = "", theodolite: str = "") -> str:
+    """MagPy DI text for a session that fits its layout (16 or 17 readings, MagPy order).
+
+    Fits means: angle unit deg or gon, a mark with readings in both faces, 16 or 17 readings of
+    which the first 8 are horizontal (declination) in MagPy's order.  Raises
+    :class:`InputError` saying what does not fit.
+    """
+    src = (
+        str(session.get("source", {}).get("file", "session"))
+        if isinstance(session.get("source"), dict)
+        else "session"
+    )
+    unit = session.get("angle_unit", "deg")
+    if unit not in HALF:
+        raise InputError(f"MagPy DI files are in deg or gon, the session is in {unit}", source=src)
+    mark = session.get("mark")
+    if not mark or not mark.get("readings"):
+        raise InputError("MagPy DI files need a mark with readings", source=src)
+    readings = session.get("readings", [])
+    if len(readings) not in (16, 17):
+        raise InputError(
+            f"MagPy DI files hold 16 or 17 readings, the session has {len(readings)}", source=src
+        )
+    half = HALF[unit]
+    for i, r in enumerate(readings[:8]):
+        v = float(r["v"]) % FULL[unit]
+        if min(abs(v - half / 2), abs(v - 3 * half / 2)) > half / 18:
+            raise InputError(
+                f"reading {i}: MagPy's first 8 lines are horizontal declination readings, "
+                f"v = {r['v']}",
+                source=src,
+            )
+    up_left = _is_face_left(float(readings[0]["v"]), unit)
+    ups = [
+        float(m["hz"]) for m in mark["readings"] if _is_face_left(float(m["v"]), unit) == up_left
+    ]
+    downs = [
+        float(m["hz"]) for m in mark["readings"] if _is_face_left(float(m["v"]), unit) != up_left
+    ]
+    if not ups or not downs:
+        raise InputError("MagPy DI files need mark readings in both faces", source=src)
+
+    def pick(vals: list[float], k: int) -> float:
+        return vals[min(k, len(vals) - 1)]
+
+    nu, nd = len(ups), len(downs)
+    miren = [
+        pick(downs, 0), pick(downs, 1), pick(ups, 0), pick(ups, 1),
+        pick(downs, nd - 2 if nd > 2 else 0), pick(downs, nd - 1),
+        pick(ups, nu - 2 if nu > 2 else 0), pick(ups, nu - 1),
+    ]  # fmt: skip
+    h = session.get("source", {}) if isinstance(session.get("source"), dict) else {}
+    t0 = str(readings[0]["time"])
+    lines = [
+        "# MagPy Absolutes",
+        f"# Abs-Observer: {observer or h.get('Observer', '')}",
+        f"# Abs-Theodolite: {theodolite or h.get('Theodolite', '')}",
+        f"# Abs-TheoUnit: {unit}",
+        f"# Abs-FGSensor: {h.get('FGSensor', '')}",
+        f"# Abs-AzimuthMark: {float(mark['azimuth']):.14g}",
+        f"# Abs-Pillar: {h.get('Pillar', '')}",
+        f"# Abs-Scalar: {h.get('Scalar', '')}",
+        f"# Abs-Temperature: {h.get('Temperature', '')}",
+        f"# Abs-InputDate: {h.get('InputDate', t0[:10])}",
+        "Miren:",
+        "  ".join(f"{m:.14g}" for m in miren),
+        "Positions:",
+    ]
+    for r in readings:
+        t = str(r["time"]).rstrip("Z").replace("T", "_")[:19]
+        lines.append(f"{t}  {float(r['hz']):.14g}  {float(r['v']):.14g}  {float(r['s']):.6g}")
+    lines.append("PPM:")
+    times = {str(r["time"]) for r in readings}
+    for smp in session.get("scalar", {}).get("samples", []) if session.get("scalar") else []:
+        if str(smp["time"]) in times:
+            t = str(smp["time"]).rstrip("Z").replace("T", "_")[:19]
+            lines.append(f"{t}  {float(smp['f']):.8g}")
+    lines.append("Result:")
+    return "\n".join(lines) + "\n"
+
+
+def write_magpy_di(path: str | Path, session: dict) -> None:
+    """Write :func:`session_to_magpy` text to ``path``."""
+    Path(path).write_text(session_to_magpy(session), encoding="utf-8")

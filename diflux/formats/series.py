@@ -1,0 +1,185 @@
+"""Time series of magnetometer data (variometer and scalar) read from observatory files.
+
+A :class:`FieldSeries` holds what IAGA-2002 and ImagCDF readers return: time stamps
+(``numpy.datetime64[ms]``, UTC, shape (N,)) and one float array (nT, shape (N,)) per recorded
+element, with missing values as NaN.  It converts itself into the ``variometer`` and
+``scalar`` blocks of a diflux session (issue 2 contract), keeping only a window around the
+readings.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from diflux.errors import InputError
+
+#: Missing-value markers of IAGA-2002 and ImagCDF (99999 missing, 88888 not recorded).
+MISSING_THRESHOLD = 88887.0
+
+
+def iso_time(t: np.datetime64) -> str:
+    """ISO 8601 UTC text of a datetime64 (``2018-08-29T07:42:00Z``, milliseconds only if any)."""
+    ms = np.datetime64(t, "ms")
+    text = str(ms)
+    if text.endswith(".000"):
+        text = text[:-4]
+    return text + "Z"
+
+
+def parse_time(text: str) -> np.datetime64:
+    """Parse an ISO 8601 UTC time (``Z`` or ``+00:00`` suffix optional) to datetime64[ms]."""
+    t = str(text).strip()
+    if t.endswith("Z"):
+        t = t[:-1]
+    elif t.endswith("+00:00"):
+        t = t[:-6]
+    try:
+        return np.datetime64(t.replace(" ", "T"), "ms")
+    except ValueError:
+        raise ValueError(f"{text!r} is not an ISO 8601 time") from None
+
+
+@dataclass
+class FieldSeries:
+    """Magnetometer time series.
+
+    ``times``: datetime64[ms], shape (N,), increasing.  ``values``: element letter (``H``, ``E``,
+    ``Z``, ``X``, ``Y``, ``D``, ``F``, ``G`` ...) -> float64 array shape (N,), nT (``D`` in minutes
+    of arc as in IAGA-2002), NaN where missing.  ``header``: the file's header fields.
+    """
+
+    times: np.ndarray
+    values: dict[str, np.ndarray]
+    station: str = ""
+    latitude: float | None = None
+    longitude: float | None = None
+    elevation: float | None = None
+    data_type: str = ""
+    interval: str = ""
+    source: str = ""
+    header: dict[str, str] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return int(self.times.shape[0])
+
+    @property
+    def elements(self) -> str:
+        """The recorded elements in file order, e.g. ``"EHZF"``."""
+        return "".join(self.values)
+
+    @property
+    def orientation(self) -> str | None:
+        """``"HEZ"`` or ``"XYZ"`` if the vector elements allow it (HDZ is converted), else None."""
+        el = set(self.values)
+        if {"H", "E", "Z"} <= el or {"H", "D", "Z"} <= el:
+            return "HEZ"
+        if {"X", "Y", "Z"} <= el:
+            return "XYZ"
+        return None
+
+    def window(self, start: np.datetime64, end: np.datetime64) -> FieldSeries:
+        """The samples with ``start <= time <= end`` (a new series sharing the header)."""
+        i0 = int(np.searchsorted(self.times, np.datetime64(start, "ms"), side="left"))
+        i1 = int(np.searchsorted(self.times, np.datetime64(end, "ms"), side="right"))
+        return FieldSeries(
+            times=self.times[i0:i1],
+            values={k: v[i0:i1] for k, v in self.values.items()},
+            station=self.station,
+            latitude=self.latitude,
+            longitude=self.longitude,
+            elevation=self.elevation,
+            data_type=self.data_type,
+            interval=self.interval,
+            source=self.source,
+            header=self.header,
+        )
+
+    def station_block(self) -> str | dict:
+        """The session's ``station``: a code, or ``{code, latitude, longitude, elevation}``."""
+        if self.latitude is None or self.longitude is None:
+            return self.station or "XXX"
+        block: dict = {
+            "code": self.station or "XXX",
+            "latitude": self.latitude,
+            "longitude": self.longitude,
+        }
+        if self.elevation is not None:
+            block["elevation"] = self.elevation
+        return block
+
+    def vector_components(self) -> tuple[str, dict[str, np.ndarray]]:
+        """Orientation and the session's component arrays (``h, e, z`` or ``x, y, z``, nT).
+
+        HDZ data (D in minutes of arc) are converted to ``e = H sin D``; this needs H as a full
+        field value, so HDZ with H below 1000 nT is refused.
+        """
+        v = self.values
+        if {"H", "E", "Z"} <= set(v):
+            return "HEZ", {"h": v["H"], "e": v["E"], "z": v["Z"]}
+        if {"X", "Y", "Z"} <= set(v):
+            return "XYZ", {"x": v["X"], "y": v["Y"], "z": v["Z"]}
+        if {"H", "D", "Z"} <= set(v):
+            h = v["H"]
+            if np.nanmedian(np.abs(h)) < 1000.0:
+                raise InputError(
+                    "HDZ data with H as a variation (not the full field) cannot be turned into "
+                    "an east component; give HEZ or XYZ data",
+                    source=self.source,
+                )
+            d = np.radians(v["D"] / 60.0)
+            return "HEZ", {"h": h * np.cos(d), "e": h * np.sin(d), "z": v["Z"]}
+        raise InputError(
+            f"no vector variometer elements (need HEZ, XYZ or HDZ, file has {self.elements})",
+            source=self.source,
+        )
+
+    def variometer_block(self, start: np.datetime64, end: np.datetime64) -> dict:
+        """Session ``variometer`` block of the samples in [start, end]; NaN samples left out."""
+        w = self.window(start, end)
+        orient, comps = w.vector_components()
+        good = np.ones(len(w), dtype=bool)
+        for arr in comps.values():
+            good &= np.isfinite(arr)
+        if not good.any():
+            raise InputError(
+                f"no valid variometer data between {iso_time(start)} and {iso_time(end)}",
+                source=self.source,
+            )
+        names = list(comps)
+        cols = [np.round(comps[n][good], 4).tolist() for n in names]
+        times = [iso_time(t) for t in w.times[good]]
+        samples = [
+            {"time": t, **{n: c[i] for n, c in zip(names, cols, strict=True)}}
+            for i, t in enumerate(times)
+        ]
+        return {"orientation": orient, "samples": samples}
+
+    def scalar_block(self, start: np.datetime64, end: np.datetime64) -> dict:
+        """Session ``scalar`` block from the ``F`` (or ``S``) element in [start, end]."""
+        key = "F" if "F" in self.values else ("S" if "S" in self.values else None)
+        if key is None:
+            raise InputError(
+                f"no scalar F element in the file (elements {self.elements})", source=self.source
+            )
+        w = self.window(start, end)
+        f = w.values[key]
+        good = np.isfinite(f)
+        if not good.any():
+            raise InputError(
+                f"no valid scalar data between {iso_time(start)} and {iso_time(end)}",
+                source=self.source,
+            )
+        fs = np.round(f[good], 4).tolist()
+        return {
+            "samples": [
+                {"time": iso_time(t), "f": fv} for t, fv in zip(w.times[good], fs, strict=True)
+            ]
+        }
+
+
+def missing_to_nan(a: np.ndarray) -> np.ndarray:
+    """Replace the 99999/88888 markers (and anything above 88887) by NaN, in place; returns a."""
+    a[np.abs(a) >= MISSING_THRESHOLD] = np.nan
+    return a
