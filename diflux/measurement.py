@@ -18,6 +18,8 @@ Events (``type``):
 * ``redo`` -- the observer asked to redo reading ``id``: the next step is its position.
 * ``skip`` -- position ``position`` is skipped.
 * ``status`` -- an instrument status change (``instrument``, ``state``, ``reason``).
+* ``blunder`` -- training only: reading ``reading`` was recorded with an injected blunder
+  (``kind``, and the true ``hz``, ``v``).
 * ``finish`` -- the session is complete.
 
 Angles in events are in the session's unit (``deg`` or ``gon``; D°M'S" entry is stored in
@@ -222,6 +224,7 @@ class Measurement:
         self.statuses: dict[str, tuple[str, str]] = {}
         self.finished = False
         self.training: dict[str, Any] = {}
+        self.blunders: dict[int, dict[str, Any]] = {}
         self.extra: dict[str, Any] = {}
 
     # -- events ------------------------------------------------------------------------------
@@ -275,6 +278,8 @@ class Measurement:
             self.statuses[str(e["instrument"])] = (str(e["state"]), str(e.get("reason", "")))
         elif kind == "finish":
             self.finished = True
+        elif kind == "blunder":  # training: a blunder injected into reading ``reading``
+            self.blunders[int(e["reading"])] = {k: v for k, v in e.items() if k != "type"}
         elif kind == "note":
             self.extra.setdefault("notes", []).append(str(e.get("text", "")))
 
@@ -525,8 +530,8 @@ def _mark_face(k: int) -> str:
 class Solution:
     """Outcome of a live solve: ``ok`` with the result mapping, or a message why not.
 
-    ``flagged`` lists reading ids the solver rejected or found suspicious ("redo now"), with the
-    reason; ``residuals`` maps reading id to residual (nT).
+    ``flagged`` lists the reading ids the core rejected as outliers (studentised residuals,
+    :mod:`diflux.solver`): "redo now", with the reason; ``residuals`` maps reading id to residual (nT).
     """
 
     ok: bool
@@ -555,9 +560,10 @@ def solve(m: Measurement, keep_all: bool = False) -> Solution:
         return Solution(False, str(err))
     d = result.as_dict()
     ids = [r.id for r in m.readings]
-    sol = Solution(ok=bool(d.get("D") is not None), result=d)
-    if not sol.ok:
-        sol.message = "; ".join(d.get("warnings") or []) or "no solution"
+    ok = d.get("status") in ("converged", "max_iterations") and d.get("D") is not None
+    sol = Solution(ok=ok, result=d)
+    if not ok:
+        sol.message = d.get("message") or "; ".join(d.get("warnings") or []) or "no solution"
     for row in d.get("readings") or []:
         idx = int(row["index"])
         if idx >= len(ids):
@@ -566,12 +572,14 @@ def solve(m: Measurement, keep_all: bool = False) -> Solution:
         reading = m.readings[idx]
         if row.get("residual") is not None:
             sol.residuals[rid] = float(row["residual"])
-        if reading.active and not row.get("used", True):
+        if not reading.active or not ok:
+            continue
+        if not row.get("used", True):
             sol.flagged[rid] = str(row.get("reason") or "rejected by the solver")
-        if reading.active and row.get("used", True):
+        else:
             sol.n_used += 1
-    if not d.get("converged", True):
-        sol.message = "the solver did not converge"
+    if ok and d.get("status") == "max_iterations":
+        sol.message = "the solver stopped at its iteration limit"
     return sol
 
 
