@@ -531,7 +531,8 @@ class Solution:
     """Outcome of a live solve: ``ok`` with the result mapping, or a message why not.
 
     ``flagged`` lists the reading ids the core rejected as outliers (studentised residuals,
-    :mod:`diflux.solver`): "redo now", with the reason; ``residuals`` maps reading id to residual (nT).
+    :mod:`diflux.solver`): "redo now", with the reason; ``residuals`` maps reading id to
+    residual (nT).
     """
 
     ok: bool
