@@ -1,0 +1,43 @@
+# The default simulator set-up of `diflux sim` (and of the in-process SimulatedSetup).
+seed: 1
+station: null               # null: the bundled station.yaml; or a path to a station profile
+field:
+  source: igrf              # igrf (station coordinates, today) | fixed (D, I in degrees, F in nT)
+  D: 4.5
+  I: 67.2
+  F: 49600.0
+  daily_amplitude: 30.0     # nT, Sq-like daily variation
+  fluctuation: 1.0          # nT rms, quiet fluctuations
+  disturbed: false          # true: changes of tens of nT per minute
+  disturbance_amplitude: 60.0
+theodolite:
+  pillar: A                 # the DI pillar (its mark and F difference are used)
+  mark: M1                  # azimuth mark seen from the pillar
+  hz_mark_left: 12.3456     # horizontal-circle reading on the mark, face left (deg)
+  hz: 0.0                   # initial pose (deg)
+  v: 90.0
+fluxgate:
+  rate: 10.0                # Hz
+  line_format: plain
+  delta_arcmin: 2.5
+  eps_arcmin: -3.5
+  offset: 6.0               # nT
+  sign: 1                   # sensor sign c
+  noise: 0.05               # nT rms
+  tau: 0.15                 # s, settling after a pose change
+variometer:
+  rate: 10.0
+  orientation: hez
+  drift: 0.5                # nT/day of the base values
+  noise: 0.01
+scalar:
+  rate: 1.0
+  noise: 0.02
+  clock_error: 0.0          # s, instrument clock minus host clock
+modbus:
+  port: 5020                # 0: a free port
+  rate: 1.0
+  orientation: xyz
+  register_map: modbus_variometer
+  drift: 0.2
+  noise: 0.01

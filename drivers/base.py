@@ -1,0 +1,193 @@
+"""Time-stamped samples, instrument status and the device interface shared by all drivers.
+
+Every value a driver produces is a :class:`Sample`: values in nT with their units, a UTC time
+stamp from the host clock (taken when the frame started arriving, corrected by the instrument's
+configured latency) and, where the protocol has one, the instrument's own (GPS) time beside it.
+
+A :class:`Device` owns a transport and a pure protocol codec (see :mod:`diflux.drivers.protocols`);
+:class:`~diflux.drivers.hub.AcquisitionHub` runs one reader thread per device.
+"""
+
+from __future__ import annotations
+
+import time
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from datetime import UTC, datetime, timedelta
+from typing import Literal
+
+from diflux.errors import DifluxError
+
+#: Roles an instrument can have in a DI-flux measurement.
+ROLES = ("fluxgate", "variometer", "scalar")
+
+#: The states of an instrument, see :class:`InstrumentStatus`.
+State = Literal["ok", "stale", "reconnecting", "error"]
+STATES = ("ok", "stale", "reconnecting", "error")
+
+Clock = Callable[[], float]
+"""A host clock: seconds since 1970 UTC (``time.time`` by default)."""
+
+
+def utc_from_timestamp(ts: float) -> datetime:
+    """UTC, tz-aware datetime from POSIX seconds."""
+    return datetime.fromtimestamp(ts, UTC)
+
+
+def timestamp(t: datetime) -> float:
+    """POSIX seconds from a tz-aware datetime (naive datetimes are taken as UTC)."""
+    if t.tzinfo is None:
+        t = t.replace(tzinfo=UTC)
+    return t.timestamp()
+
+
+@dataclass(frozen=True)
+class Sample:
+    """One time-stamped reading of one instrument.
+
+    * ``time`` -- UTC (tz-aware) host-clock time of the measurement: the time the frame started
+      arriving, minus the instrument's configured latency (and, for frames with several samples,
+      minus the sample's offset within the frame).
+    * ``values`` -- e.g. ``{"s": nT}`` (fluxgate), ``{"h", "e", "z"}`` or ``{"x", "y", "z"}`` nT
+      (variometer), ``{"f": nT}`` (scalar).
+    * ``status`` -- ``"ok"`` or a short flag from the instrument (e.g. ``"err 3"``, ``"no gps"``,
+      ``"interpolated"`` for values made by :meth:`AcquisitionHub.value_at`).
+    * ``source`` -- the instrument name from the instruments configuration.
+    * ``units`` -- unit of each value, ``{"s": "nT"}``.
+    * ``instrument_time`` -- the instrument's own (GPS) time stamp, if its protocol has one.
+    """
+
+    time: datetime
+    values: dict[str, float]
+    status: str
+    source: str
+    units: dict[str, str]
+    instrument_time: datetime | None = None
+
+    @property
+    def t(self) -> float:
+        """``time`` as POSIX seconds."""
+        return self.time.timestamp()
+
+    def clock_difference(self) -> float | None:
+        """Host time minus instrument time (s), or None when the protocol has no time."""
+        if self.instrument_time is None:
+            return None
+        return (self.time - self.instrument_time).total_seconds()
+
+    def to_json(self) -> dict:
+        """A JSON-ready dict (times as ISO 8601 strings)."""
+        return {
+            "time": self.time.isoformat(),
+            "source": self.source,
+            "status": self.status,
+            "values": dict(self.values),
+            "units": dict(self.units),
+            "instrument_time": self.instrument_time.isoformat() if self.instrument_time else None,
+        }
+
+
+@dataclass(frozen=True)
+class InstrumentStatus:
+    """State of one instrument as seen by the hub.
+
+    ``state`` is ``"ok"`` (fresh samples arriving), ``"stale"`` (port open but no sample for
+    longer than the instrument's ``stale_after``), ``"reconnecting"`` (port lost or refused,
+    retrying with back-off) or ``"error"`` (data arrive but cannot be used: garbage, bad checksums, Modbus
+    exceptions).  ``reason`` says why in words; ``since`` is when the state was entered (UTC).
+    Counters: samples received, frames rejected, reconnections, and the last host-minus-instrument
+    clock difference in seconds (None without instrument time).
+    """
+
+    state: State
+    reason: str
+    since: datetime
+    samples: int = 0
+    rejected: int = 0
+    reconnects: int = 0
+    clock_difference: float | None = None
+
+    def to_json(self) -> dict:
+        return {
+            "state": self.state,
+            "reason": self.reason,
+            "since": self.since.isoformat(),
+            "samples": self.samples,
+            "rejected": self.rejected,
+            "reconnects": self.reconnects,
+            "clock_difference": self.clock_difference,
+        }
+
+
+class DriverError(DifluxError):
+    """A device problem the hub reports in the instrument status (and retries)."""
+
+
+class ConnectionLost(DriverError):
+    """The port vanished, refused the connection or timed out: reconnect with back-off."""
+
+
+class StaleDataError(DifluxError):
+    """No data fresh enough for the requested time (see :meth:`AcquisitionHub.value_at`)."""
+
+
+@dataclass
+class ReadResult:
+    """What one :meth:`Device.read` call produced: samples plus rejected frames (with reasons)."""
+
+    samples: list[Sample] = field(default_factory=list)
+    rejected: list[str] = field(default_factory=list)
+
+
+class Device(ABC):
+    """An instrument: transport + protocol, yielding time-stamped :class:`Sample` objects.
+
+    ``name`` identifies the instrument, ``role`` is one of :data:`ROLES`, ``latency`` (s) is
+    subtracted from every host time stamp.  ``open``/``close`` may be called repeatedly (the hub
+    reconnects); ``read`` blocks for at most about ``timeout`` seconds and raises
+    :class:`ConnectionLost` when the port is gone.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        role: str,
+        *,
+        latency: float = 0.0,
+        timeout: float = 0.2,
+        clock: Clock = time.time,
+        raw_sink: Callable[[float, bytes], None] | None = None,
+    ):
+        self.name = name
+        self.role = role
+        self.latency = float(latency)
+        self.timeout = float(timeout)
+        self.clock = clock
+        self.raw_sink = raw_sink
+
+    @property
+    @abstractmethod
+    def endpoint(self) -> str:
+        """The port path or host:port, for messages."""
+
+    @abstractmethod
+    def open(self) -> None:
+        """Open the port (raise :class:`ConnectionLost` when impossible)."""
+
+    @abstractmethod
+    def read(self) -> ReadResult:
+        """Wait up to about ``timeout`` s and return the samples and rejected frames received."""
+
+    @abstractmethod
+    def close(self) -> None:
+        """Close the port (idempotent)."""
+
+    def stamp(self, t_arrival: float, offset: float = 0.0) -> datetime:
+        """Host time stamp: arrival time minus latency minus ``offset`` (s), as UTC datetime."""
+        return utc_from_timestamp(t_arrival - self.latency - offset)
+
+
+def seconds(td: timedelta | float) -> float:
+    """Seconds from a timedelta or a number."""
+    return td.total_seconds() if isinstance(td, timedelta) else float(td)

@@ -1,0 +1,440 @@
+"""The acquisition hub: one background reader per instrument, bounded buffers, value at time t.
+
+::
+
+    from diflux.drivers.hub import AcquisitionHub
+    with AcquisitionHub() as hub:             # the bundled instruments.yaml (diflux sim)
+        s = hub.latest("fluxgate")            # Sample | None
+        v = hub.value_at("variometer", t)     # Sample interpolated at t, or StaleDataError
+        hub.status()["scalar"].state          # "ok" | "stale" | "reconnecting" | "error"
+
+Each reader thread opens its device, reads, and on a lost port closes it and retries with
+exponential back-off (0.1 s doubling to 2 s).  Buffers are ``collections.deque`` with the
+instrument's ``buffer`` length, so memory is bounded.  Samples whose time is not after the
+previous one are dropped (counted as rejected), so buffers are strictly time-ordered.
+
+Thread safety: every public method may be called from any thread (the UI polls ``latest`` /
+``new_samples`` / ``status`` on a timer; nothing is pushed into the UI from the readers).
+"""
+
+from __future__ import annotations
+
+import collections
+import json
+import logging
+import os
+import threading
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from datetime import datetime
+from pathlib import Path
+
+from diflux.drivers.base import (
+    Clock,
+    ConnectionLost,
+    Device,
+    InstrumentStatus,
+    Sample,
+    StaleDataError,
+    timestamp,
+    utc_from_timestamp,
+)
+from diflux.drivers.config import InstrumentConfig, InstrumentsConfig, load_instruments
+
+from diflux.errors import InputError
+
+log = logging.getLogger(__name__)
+
+BACKOFF_MIN, BACKOFF_MAX = 0.1, 2.0
+REJECT_MEMORY = 10.0  # s a rejected frame is mentioned in an "ok" status
+ERROR_AFTER = 3  # consecutive rejected frames without a good one -> "error"
+
+
+def make_device(cfg: InstrumentConfig, clock: Clock = time.time, raw_sink=None) -> Device:
+    """The driver object for one configured instrument."""
+    kw = dict(latency=cfg.latency, timeout=cfg.timeout, clock=clock, raw_sink=raw_sink)
+    if cfg.driver == "fluxgate":
+        from diflux.drivers.fluxgate import FluxgateDevice
+
+        assert cfg.line_format is not None and cfg.port is not None
+        return FluxgateDevice(cfg.name, cfg.port, line_format=cfg.line_format, sign=cfg.sign,
+                              baudrate=cfg.baudrate, **kw)  # fmt: skip
+    if cfg.driver == "lemi":
+        from diflux.drivers.lemi import LemiDevice
+
+        assert cfg.port is not None
+        return LemiDevice(cfg.name, cfg.port, orientation=cfg.orientation,
+                          baudrate=cfg.baudrate, **kw)  # fmt: skip
+    if cfg.driver == "gsm90":
+        from diflux.drivers.gsm90 import Gsm90Device
+
+        assert cfg.port is not None
+        return Gsm90Device(cfg.name, cfg.port, baudrate=cfg.baudrate, **kw)
+    if cfg.driver == "modbus":
+        from diflux.drivers.modbus import ModbusDevice
+
+        assert cfg.register_map is not None and cfg.host is not None
+        return ModbusDevice(cfg.name, cfg.host, int(cfg.tcp_port or 0), cfg.register_map,
+                            role=cfg.role, poll_interval=cfg.poll_interval, **kw)  # fmt: skip
+    raise InputError(f"unknown driver {cfg.driver!r}", source=cfg.name)
+
+
+class _Recorder:
+    """Raw bytes (``<name>.raw`` + ``<name>.raw.idx``: host time, offset, length per chunk) and
+    decoded samples (``<name>.jsonl``) of one instrument, flushed at least once a second."""
+
+    def __init__(self, directory: Path, name: str):
+        directory.mkdir(parents=True, exist_ok=True)
+        self.raw = open(directory / f"{name}.raw", "ab")  # noqa: SIM115
+        self.idx = open(directory / f"{name}.raw.idx", "a", encoding="ascii")  # noqa: SIM115
+        self.samples = open(directory / f"{name}.jsonl", "a", encoding="utf-8")  # noqa: SIM115
+        self._last_flush = time.monotonic()
+
+    def raw_chunk(self, t: float, data: bytes) -> None:
+        self.idx.write(f"{t:.6f} {self.raw.tell()} {len(data)}\n")
+        self.raw.write(data)
+        self._maybe_flush()
+
+    def sample(self, s: Sample) -> None:
+        self.samples.write(json.dumps(s.to_json()) + "\n")
+        self._maybe_flush()
+
+    def _maybe_flush(self) -> None:
+        now = time.monotonic()
+        if now - self._last_flush > 1.0:
+            self.flush()
+            self._last_flush = now
+
+    def flush(self) -> None:
+        for f in (self.raw, self.idx, self.samples):
+            f.flush()
+
+    def close(self) -> None:
+        for f in (self.raw, self.idx, self.samples):
+            try:
+                f.close()
+            except OSError:
+                pass
+
+
+@dataclass
+class _Channel:
+    cfg: InstrumentConfig
+    device: Device
+    buffer: collections.deque
+    lock: threading.Lock = field(default_factory=threading.Lock)
+    count: int = 0
+    rejected: int = 0
+    reconnects: int = 0
+    state: str = "reconnecting"
+    reason: str = "not started"
+    since: float = 0.0
+    last_sample_host: float | None = None
+    last_reject: tuple[float, str] | None = None
+    bad_run: int = 0
+    clock_difference: float | None = None
+    recorder: _Recorder | None = None
+    thread: threading.Thread | None = None
+
+
+class AcquisitionHub:
+    """Readers and buffers for every configured instrument.
+
+    ``config``: an :class:`InstrumentsConfig`, a mapping, a YAML path, or None for the bundled
+    ``instruments.yaml``.  ``record_dir``: if given, raw streams and decoded samples of every
+    instrument are written there during the session.  ``clock``: host clock (POSIX s).
+    """
+
+    def __init__(
+        self,
+        config: InstrumentsConfig | Mapping | str | os.PathLike | None = None,
+        *,
+        record_dir: str | os.PathLike | None = None,
+        clock: Clock = time.time,
+    ):
+        if not isinstance(config, InstrumentsConfig):
+            config = load_instruments(config)
+        self.config = config
+        self.clock = clock
+        self.record_dir = Path(record_dir) if record_dir is not None else None
+        self._stop = threading.Event()
+        self._channels: dict[str, _Channel] = {}
+        for cfg in config.instruments:
+            rec = _Recorder(self.record_dir, cfg.name) if self.record_dir is not None else None
+            dev = make_device(cfg, clock, rec.raw_chunk if rec else None)
+            self._channels[cfg.name] = _Channel(
+                cfg, dev, collections.deque(maxlen=cfg.buffer), since=clock(), recorder=rec
+            )
+        self._started = False
+
+    # ------------------------------------------------------------------ life cycle
+    def start(self) -> AcquisitionHub:
+        """Start one daemon reader thread per instrument (returns at once)."""
+        if self._started:
+            return self
+        self._stop.clear()
+        for ch in self._channels.values():
+            ch.thread = threading.Thread(
+                target=self._reader, args=(ch,), name=f"diflux-{ch.cfg.name}", daemon=True
+            )
+            ch.thread.start()
+        self._started = True
+        return self
+
+    def stop(self) -> None:
+        """Stop the readers, close the ports and the recordings (idempotent)."""
+        self._stop.set()
+        for ch in self._channels.values():
+            if ch.thread is not None:
+                ch.thread.join(timeout=ch.cfg.timeout + 3.0)
+                ch.thread = None
+            ch.device.close()
+            if ch.recorder is not None:
+                ch.recorder.close()
+        self._started = False
+
+    def __enter__(self) -> AcquisitionHub:
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    # ------------------------------------------------------------------ configuration
+    def names(self) -> list[str]:
+        """Instrument names in configuration order."""
+        return list(self._channels)
+
+    def roles(self) -> dict[str, str]:
+        """Instrument name -> role (``"fluxgate"``, ``"variometer"`` or ``"scalar"``)."""
+        return {n: ch.cfg.role for n, ch in self._channels.items()}
+
+    def role(self, name: str) -> str:
+        return self._channel(name).cfg.role
+
+    def instrument(self, role: str) -> str:
+        """The primary instrument (first configured) of a role; InputError if none."""
+        for n, ch in self._channels.items():
+            if ch.cfg.role == role:
+                return n
+        raise InputError(f"no instrument with role {role!r} configured", self.config.source)
+
+    def endpoint(self, name: str) -> str:
+        """Port path or host:port of an instrument."""
+        return self._channel(name).cfg.endpoint
+
+    def _channel(self, name: str) -> _Channel:
+        try:
+            return self._channels[name]
+        except KeyError:
+            raise InputError(
+                f"no instrument named {name!r} (configured: {', '.join(self._channels)})",
+                self.config.source,
+            ) from None
+
+    # ------------------------------------------------------------------ data access
+    def latest(self, name: str) -> Sample | None:
+        """The newest sample of ``name`` (whatever its age; check :meth:`status`), or None."""
+        ch = self._channel(name)
+        with ch.lock:
+            return ch.buffer[-1] if ch.buffer else None
+
+    def count(self, name: str) -> int:
+        """Number of samples received so far (also those that left the bounded buffer)."""
+        return self._channel(name).count
+
+    def new_samples(self, name: str, after: int) -> tuple[list[Sample], int]:
+        """Samples received after the first ``after`` ones (as far as still buffered) and the new
+        count: poll with ``samples, n = hub.new_samples(name, n)``."""
+        ch = self._channel(name)
+        with ch.lock:
+            n = ch.count
+            k = min(n - after, len(ch.buffer))
+            out = list(ch.buffer)[-k:] if k > 0 else []
+        return out, n
+
+    def window(self, name: str, t0: datetime | float, t1: datetime | float) -> list[Sample]:
+        """Buffered samples with ``t0 <= time <= t1`` (datetimes or POSIX s), oldest first."""
+        a, b = _ts(t0), _ts(t1)
+        ch = self._channel(name)
+        out = []
+        with ch.lock:
+            for s in reversed(ch.buffer):
+                st = s.t
+                if st < a:
+                    break
+                if st <= b:
+                    out.append(s)
+        out.reverse()
+        return out
+
+    def value_at(self, name: str, t: datetime | float, max_age: float | None = None) -> Sample:
+        """The values of ``name`` at time ``t``, linearly interpolated between the samples around
+        it; held from the nearest sample when ``t`` is past the newest (or before the oldest).
+
+        Only samples within ``max_age`` seconds of ``t`` are used (default: the instrument's
+        ``stale_after``); otherwise :class:`StaleDataError` says how old the nearest data is.
+        The result is a :class:`Sample` at ``t`` with status ``"ok"`` (or the flags of the
+        samples used) and ``source`` = ``name``.
+        """
+        ch = self._channel(name)
+        ts = _ts(t)
+        limit = ch.cfg.stale_after if max_age is None else float(max_age)
+        before = after = None
+        with ch.lock:
+            for s in reversed(ch.buffer):
+                if s.t <= ts:
+                    before = s
+                    break
+                after = s
+        use = []
+        if before is not None and ts - before.t <= limit:
+            use.append(before)
+        if after is not None and after.t - ts <= limit:
+            use.append(after)
+        when = utc_from_timestamp(ts).isoformat(timespec="milliseconds")
+        if not use:
+            near = [x for x in (before, after) if x is not None]
+            if not near:
+                raise StaleDataError(f"{name}: no data received yet (wanted {when})")
+            age = min(abs(ts - x.t) for x in near)
+            raise StaleDataError(
+                f"{name}: no sample within {limit:g} s of {when} (nearest is {age:.1f} s away)"
+            )
+        if len(use) == 2:
+            s0, s1 = use
+            w = (ts - s0.t) / (s1.t - s0.t) if s1.t > s0.t else 0.0
+            values = {
+                k: s0.values[k] + w * (s1.values[k] - s0.values[k])
+                for k in s0.values
+                if k in s1.values
+            }
+        else:
+            values = dict(use[0].values)
+        flags = sorted({s.status for s in use if s.status != "ok"})
+        return Sample(
+            utc_from_timestamp(ts),
+            values,
+            ",".join(flags) if flags else "ok",
+            name,
+            dict(use[0].units),
+            None,
+        )
+
+    def status(self) -> dict[str, InstrumentStatus]:
+        """Current status of every instrument (stale is evaluated at the time of the call)."""
+        now = self.clock()
+        out = {}
+        for n, ch in self._channels.items():
+            with ch.lock:
+                state, reason, since = ch.state, ch.reason, ch.since
+                if state == "ok" and ch.last_sample_host is not None:
+                    age = now - ch.last_sample_host
+                    if age > ch.cfg.stale_after:
+                        state, reason = "stale", f"no data for {age:.1f} s"
+                        since = ch.last_sample_host + ch.cfg.stale_after
+                out[n] = InstrumentStatus(
+                    state,  # type: ignore[arg-type]
+                    reason,
+                    utc_from_timestamp(since),
+                    ch.count,
+                    ch.rejected,
+                    ch.reconnects,
+                    ch.clock_difference,
+                )
+        return out
+
+    # ------------------------------------------------------------------ reader thread
+    def _set(self, ch: _Channel, state: str, reason: str) -> None:
+        with ch.lock:
+            if state != ch.state:
+                ch.since = self.clock()
+                if state in ("reconnecting", "error") or ch.state in ("reconnecting", "error"):
+                    log.info("%s: %s (%s)", ch.cfg.name, state, reason)
+            ch.state, ch.reason = state, reason
+
+    def _reader(self, ch: _Channel) -> None:
+        dev = ch.device
+        backoff = BACKOFF_MIN
+        is_open = False
+        first = True
+        while not self._stop.is_set():
+            if not is_open:
+                try:
+                    dev.open()
+                    is_open = True
+                    if not first:
+                        with ch.lock:
+                            ch.reconnects += 1
+                    first = False
+                    backoff = BACKOFF_MIN
+                    with ch.lock:
+                        opened_at = self.clock()
+                        ch.last_sample_host = None
+                    self._set(ch, "stale", f"{dev.endpoint} open, waiting for data")
+                except ConnectionLost as err:
+                    first = False
+                    self._set(ch, "reconnecting", f"{err}; retrying in {backoff:.1f} s")
+                    self._stop.wait(backoff)
+                    backoff = min(2 * backoff, BACKOFF_MAX)
+                    continue
+            try:
+                res = dev.read()
+            except ConnectionLost as err:
+                dev.close()
+                is_open = False
+                self._set(ch, "reconnecting", f"{err}; retrying in {backoff:.1f} s")
+                self._stop.wait(backoff)
+                backoff = min(2 * backoff, BACKOFF_MAX)
+                continue
+            except Exception as err:  # noqa: BLE001 - a driver bug must not kill the hub
+                log.exception("%s: reader failed", ch.cfg.name)
+                dev.close()
+                is_open = False
+                self._set(ch, "error", f"driver failure: {type(err).__name__}: {err}")
+                self._stop.wait(BACKOFF_MAX)
+                continue
+            now = self.clock()
+            self._store(ch, res.samples, res.rejected, now)
+            with ch.lock:
+                last = ch.last_sample_host
+                bad = ch.bad_run
+                rej = ch.last_reject
+            if bad >= ERROR_AFTER and (last is None or now - last > ch.cfg.stale_after):
+                self._set(ch, "error", f"{bad} frames rejected in a row: {rej[1] if rej else ''}")
+            elif last is None:
+                if now - opened_at > ch.cfg.stale_after:
+                    self._set(ch, "stale", f"no data for {now - opened_at:.1f} s since opening")
+            elif now - last > ch.cfg.stale_after:
+                self._set(ch, "stale", f"no data for {now - last:.1f} s")
+            else:
+                reason = "receiving"
+                if rej is not None and now - rej[0] < REJECT_MEMORY:
+                    reason = f"receiving; last rejected frame: {rej[1]}"
+                self._set(ch, "ok", reason)
+
+    def _store(self, ch: _Channel, samples: list[Sample], rejected: list[str], now: float) -> None:
+        with ch.lock:
+            if rejected:
+                ch.rejected += len(rejected)
+                ch.bad_run += len(rejected)
+                ch.last_reject = (now, rejected[-1])
+            for s in samples:
+                if ch.buffer and s.t <= ch.buffer[-1].t:
+                    ch.rejected += 1
+                    ch.last_reject = (now, f"sample at {s.time.isoformat()} out of order")
+                    continue
+                ch.buffer.append(s)
+                ch.count += 1
+                ch.bad_run = 0
+                ch.last_sample_host = now
+                d = s.clock_difference()
+                if d is not None:
+                    ch.clock_difference = d
+        if ch.recorder is not None:
+            for s in samples:
+                ch.recorder.sample(s)
+
+
+def _ts(t: datetime | float) -> float:
+    return timestamp(t) if isinstance(t, datetime) else float(t)

@@ -1,0 +1,154 @@
+"""Modbus TCP variometer or data logger whose register map comes from a YAML profile.
+
+The device polls the map's register span every ``poll_interval`` seconds (pymodbus 3.16 sync
+client, keyword-only ``count``/``device_id``).  A sample is emitted only when the map's counter
+(or instrument time) changed, so polling faster than the logger updates neither duplicates nor
+loses samples.  Time stamp: host time halfway between request and response, minus latency.
+Modbus exceptions and undecodable registers are rejected readings; timeouts and refused
+connections raise :class:`~diflux.drivers.base.ConnectionLost` (the hub reconnects).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from datetime import UTC, datetime
+
+from diflux.drivers.base import ConnectionLost, Device, ReadResult, Sample
+from diflux.drivers.protocols import ProtocolError, RegisterMap, decode_registers
+
+EXCEPTION_NAMES = {
+    1: "illegal function",
+    2: "illegal data address",
+    3: "illegal data value",
+    4: "device failure",
+    5: "acknowledge",
+    6: "device busy",
+    10: "gateway path unavailable",
+    11: "gateway target failed to respond",
+}
+
+
+class ModbusDevice(Device):
+    """``ModbusDevice(name, host, port, register_map, role="variometer", poll_interval=0.05)``."""
+
+    def __init__(
+        self,
+        name: str,
+        host: str,
+        port: int,
+        register_map: RegisterMap,
+        *,
+        role: str = "variometer",
+        poll_interval: float = 0.05,
+        **kw,
+    ):
+        super().__init__(name, role, **kw)
+        self.host = host
+        self.port = int(port)
+        self.map = register_map
+        self.poll_interval = float(poll_interval)
+        self._client = None
+        self._last_key: tuple | None = None
+        self._next_poll = 0.0
+        logging.getLogger("pymodbus").setLevel(logging.CRITICAL)
+
+    @property
+    def endpoint(self) -> str:
+        return f"{self.host}:{self.port}"
+
+    def open(self) -> None:
+        from pymodbus.client import ModbusTcpClient
+
+        self.close()
+        client = ModbusTcpClient(self.host, port=self.port, timeout=self.timeout, retries=0)
+        if not client.connect():
+            client.close()
+            raise ConnectionLost(f"{self.endpoint}: connection refused or unreachable")
+        self._client = client
+        self._last_key = None
+
+    def close(self) -> None:
+        client, self._client = self._client, None
+        if client is not None:
+            try:
+                client.close()
+            except Exception:  # noqa: BLE001
+                pass
+
+    def read(self) -> ReadResult:
+        from pymodbus.exceptions import ModbusException
+
+        if self._client is None:
+            raise ConnectionLost(f"{self.endpoint}: not connected")
+        now = self.clock()
+        wait = self._next_poll - now
+        if wait > 0:
+            time.sleep(wait)
+        self._next_poll = max(self._next_poll + self.poll_interval, self.clock())
+        start, count = self.map.span()
+        fn = (
+            self._client.read_input_registers
+            if self.map.table == "input"
+            else self._client.read_holding_registers
+        )
+        result = ReadResult()
+        t_req = self.clock()
+        try:
+            resp = fn(start, count=count, device_id=self.map.device_id)
+        except ModbusException as err:
+            self.close()
+            raise ConnectionLost(f"{self.endpoint}: no answer ({_first_line(err)})") from None
+        except OSError as err:
+            self.close()
+            raise ConnectionLost(f"{self.endpoint}: connection lost ({err})") from None
+        t_resp = self.clock()
+        if self.raw_sink is not None and not resp.isError():
+            self.raw_sink(t_resp, _regs_bytes(resp.registers))
+        if resp.isError():
+            code = getattr(resp, "exception_code", None)
+            name = EXCEPTION_NAMES.get(code, "unknown")
+            result.rejected.append(
+                f"Modbus exception {code} ({name}) reading {count} {self.map.table} registers "
+                f"from {start}"
+            )
+            return result
+        try:
+            vals = decode_registers(self.map, resp.registers, start)
+        except ProtocolError as err:
+            result.rejected.append(str(err))
+            return result
+        key = self._key(vals)
+        if key is not None and key == self._last_key:
+            return result
+        self._last_key = key
+        inst = None
+        if self.map.time_fields:
+            s_name, ms_name = self.map.time_fields
+            try:
+                inst = datetime.fromtimestamp(vals[s_name] + vals[ms_name] / 1000.0, UTC)
+            except (OverflowError, OSError, ValueError):
+                result.rejected.append(f"invalid instrument time {vals[s_name]}")
+                return result
+        fields = self.map.value_fields()
+        values = {f.name: vals[f.name] for f in fields}
+        units = {f.name: f.unit for f in fields}
+        t_mid = 0.5 * (t_req + t_resp)
+        result.samples.append(Sample(self.stamp(t_mid), values, "ok", self.name, units, inst))
+        return result
+
+    def _key(self, vals: dict) -> tuple | None:
+        names = []
+        if self.map.counter_field:
+            names.append(self.map.counter_field)
+        if self.map.time_fields:
+            names.extend(self.map.time_fields)
+        return tuple(vals[n] for n in names) if names else None
+
+
+def _first_line(err: BaseException) -> str:
+    return (str(err).strip().splitlines() or [type(err).__name__])[0][:120]
+
+
+def _regs_bytes(regs) -> bytes:
+    return b"".join(int(r).to_bytes(2, "big") for r in regs)

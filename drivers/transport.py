@@ -1,0 +1,211 @@
+"""Transports: own the port, read with a timeout, time-stamp bytes on arrival, split frames.
+
+:class:`SerialTransport` opens any pyserial URL or device path (a pty from the simulators, a USB
+adapter in the field).  Each chunk of bytes is stamped with the host clock the moment the read
+returns, so a frame's time stamp is the time its first byte arrived (to within one read).
+
+Framers split a byte stream into frames, discard garbage and resynchronise on the next good frame
+(pseudo-terminals drop bytes written before the reader opened them, and a line may start halfway):
+
+* :class:`LineFramer` -- terminated text lines with a maximum length.
+* :class:`SyncFramer` -- fixed-length binary frames behind a sync word.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+from diflux.drivers.base import Clock, ConnectionLost
+
+
+class SerialTransport:
+    """A serial port (device path or pyserial URL) read in chunks stamped with the host clock."""
+
+    def __init__(
+        self,
+        port: str,
+        *,
+        baudrate: int = 9600,
+        timeout: float = 0.2,
+        clock: Clock = time.time,
+        raw_sink: Callable[[float, bytes], None] | None = None,
+    ):
+        self.port = port
+        self.baudrate = baudrate
+        self.timeout = timeout
+        self.clock = clock
+        self.raw_sink = raw_sink
+        self._ser = None
+
+    @property
+    def is_open(self) -> bool:
+        return self._ser is not None
+
+    def open(self) -> None:
+        import serial
+
+        self.close()
+        try:
+            self._ser = serial.serial_for_url(
+                self.port, baudrate=self.baudrate, timeout=self.timeout, exclusive=False
+            )
+        except (serial.SerialException, OSError, ValueError) as err:
+            raise ConnectionLost(f"{self.port}: cannot open port ({_short(err)})") from None
+
+    def read_chunk(self) -> tuple[float, bytes]:
+        """Wait up to ``timeout`` for bytes: (host time of arrival, bytes), b"" on timeout."""
+        import serial
+
+        if self._ser is None:
+            raise ConnectionLost(f"{self.port}: port is not open")
+        try:
+            first = self._ser.read(1)
+            t = self.clock()
+            if not first:
+                return t, b""
+            n = self._ser.in_waiting
+            data = first + (self._ser.read(n) if n else b"")
+        except (serial.SerialException, OSError, TypeError) as err:
+            self.close()
+            raise ConnectionLost(f"{self.port}: port lost ({_short(err)})") from None
+        if self.raw_sink is not None:
+            self.raw_sink(t, data)
+        return t, data
+
+    def write(self, data: bytes) -> None:
+        import serial
+
+        if self._ser is None:
+            raise ConnectionLost(f"{self.port}: port is not open")
+        try:
+            self._ser.write(data)
+        except (serial.SerialException, OSError) as err:
+            self.close()
+            raise ConnectionLost(f"{self.port}: write failed ({_short(err)})") from None
+
+    def close(self) -> None:
+        ser, self._ser = self._ser, None
+        if ser is not None:
+            try:
+                ser.close()
+            except Exception:  # noqa: BLE001 - closing a vanished port may fail any way
+                pass
+
+
+def _short(err: BaseException) -> str:
+    text = str(err).strip() or type(err).__name__
+    return text.splitlines()[0][:120]
+
+
+class LineFramer:
+    """Split a byte stream into terminated lines; each line carries the time its first byte came.
+
+    The first (possibly partial) line after a (re)connect is dropped; lines longer than
+    ``max_length`` are discarded up to the next terminator and reported as garbage.
+    """
+
+    def __init__(self, terminator: bytes = b"\r\n", max_length: int = 120):
+        self.terminator = terminator
+        self.max_length = max_length
+        self.reset()
+
+    def reset(self) -> None:
+        self._buf = bytearray()
+        self._t0: float | None = None
+        self._synced = False
+        self._overflow = False
+
+    def feed(self, t: float, data: bytes) -> tuple[list[tuple[float, bytes]], list[str]]:
+        """Add bytes that arrived at host time ``t``: (complete lines with start time, garbage)."""
+        lines: list[tuple[float, bytes]] = []
+        garbage: list[str] = []
+        term = self.terminator
+        pos = 0
+        while pos < len(data):
+            if self._t0 is None:
+                self._t0 = t
+            j = data.find(term[-1:], pos)
+            if j < 0:
+                self._buf += data[pos:]
+                pos = len(data)
+            else:
+                self._buf += data[pos : j + 1]
+                pos = j + 1
+                if not self._buf.endswith(term):
+                    continue
+                line, self._buf = bytes(self._buf), bytearray()
+                t0, self._t0 = self._t0, None
+                if self._overflow:
+                    self._overflow = False
+                    garbage.append(f"over-long line discarded ({len(line)} bytes at its end)")
+                elif self._synced:
+                    lines.append((t0, line))
+                self._synced = True
+                continue
+            if len(self._buf) > self.max_length:
+                if self._synced:
+                    self._overflow = True
+                self._buf = self._buf[-(len(term) - 1) :] if len(term) > 1 else bytearray()
+        return lines, garbage
+
+
+class SyncFramer:
+    """Fixed-length frames behind a sync word; bytes before a sync are reported as garbage.
+
+    ``check(frame)`` validates a candidate (e.g. its checksum) and returns an error text or
+    None; on failure the framer skips one byte and searches for the next sync, so a false sync
+    inside data or a broken frame costs no more than that frame.
+    """
+
+    def __init__(self, sync: bytes, length: int, check: Callable[[bytes], str | None]):
+        self.sync = sync
+        self.length = length
+        self.check = check
+        self.reset()
+
+    def reset(self) -> None:
+        self._buf = bytearray()
+        self._t0: float | None = None
+
+    def feed(self, t: float, data: bytes) -> tuple[list[tuple[float, bytes]], list[str]]:
+        frames: list[tuple[float, bytes]] = []
+        garbage: list[str] = []
+        if data:
+            if not self._buf:
+                self._t0 = t
+            self._buf += data
+        skipped = 0
+        while True:
+            i = self._buf.find(self.sync)
+            if i < 0:
+                keep = len(self.sync) - 1
+                drop = max(0, len(self._buf) - keep)
+                # keep a trailing partial sync
+                tail = bytes(self._buf[drop:])
+                if not self.sync.startswith(tail):
+                    drop = len(self._buf)
+                skipped += drop
+                del self._buf[:drop]
+                break
+            if i:
+                skipped += i
+                del self._buf[:i]
+                self._t0 = t
+            if len(self._buf) < self.length:
+                break
+            frame = bytes(self._buf[: self.length])
+            problem = self.check(frame)
+            if problem is None:
+                frames.append((self._t0 if self._t0 is not None else t, frame))
+                del self._buf[: self.length]
+                self._t0 = t
+            else:
+                garbage.append(problem)
+                del self._buf[:1]
+                self._t0 = t
+        if skipped:
+            garbage.append(f"{skipped} bytes outside frames skipped")
+        if not self._buf:
+            self._t0 = None
+        return frames, garbage

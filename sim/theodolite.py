@@ -1,0 +1,161 @@
+"""Virtual DI theodolite and the fluxgate on its telescope (physics only, no I/O).
+
+The pose is set as circle readings in degrees: ``hz`` (horizontal circle) and ``v`` (vertical
+circle as zenith distance: 90 = horizontal face left, 270 = horizontal face right).  The mark
+(known geographic azimuth ``mark_azimuth``, read as ``hz_mark_left`` in face left) converts
+readings to the geographic azimuth of the telescope for face left (PHYSICS.md)::
+
+    phi = hz - hz_mark_left + mark_azimuth,     xi = v
+
+The fluxgate output follows :func:`diflux.model.fluxgate_reading` with the configured errors
+(delta, eps in rad, offset in nT, sensor sign c), a first-order settling after each pose change
+(time constant ``tau`` s: "a few samples" at 10 Hz) and white noise.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from diflux.sim.field import FieldModel
+
+from diflux.model import fluxgate_reading
+
+
+@dataclass(frozen=True)
+class InstrumentErrors:
+    """Fluxgate-theodolite errors: delta, eps (rad), s_off (nT), sensor sign c (+1/-1)."""
+
+    delta: float = 0.0
+    eps: float = 0.0
+    s_off: float = 0.0
+    c: float = 1.0
+
+    @classmethod
+    def from_arcmin(cls, delta_arcmin: float, eps_arcmin: float, s_off: float, c: float = 1.0):
+        return cls(math.radians(delta_arcmin / 60), math.radians(eps_arcmin / 60), s_off, c)
+
+
+@dataclass(frozen=True)
+class Pose:
+    """Circle readings (deg) and the host time (POSIX s) the telescope got there."""
+
+    hz: float
+    v: float
+    t: float
+
+    @property
+    def face(self) -> str:
+        """``"left"`` for v in [0, 180), ``"right"`` otherwise."""
+        return "left" if (self.v % 360.0) < 180.0 else "right"
+
+
+class VirtualTheodolite:
+    """Telescope pose (thread-safe) plus the mark that converts hz readings to azimuths.
+
+    ``set_pose(hz, v)`` in degrees; ``phi_xi(t)`` gives (phi, xi) in radians.
+    """
+
+    def __init__(
+        self,
+        *,
+        mark_azimuth: float = 0.0,
+        hz_mark_left: float = 0.0,
+        hz: float = 0.0,
+        v: float = 90.0,
+        clock=time.time,
+    ):
+        self.mark_azimuth = float(mark_azimuth)
+        self.hz_mark_left = float(hz_mark_left)
+        self.clock = clock
+        self._lock = threading.Lock()
+        self._pose = Pose(float(hz) % 360.0, float(v) % 360.0, clock())
+        self._previous = self._pose
+
+    def set_pose(self, hz: float, v: float) -> Pose:
+        """Turn the telescope to circle readings ``hz``, ``v`` (degrees); returns the new pose."""
+        hz, v = float(hz), float(v)
+        if not (math.isfinite(hz) and math.isfinite(v)):
+            raise ValueError(f"pose must be finite degrees, got hz={hz}, v={v}")
+        with self._lock:
+            self._previous = self._pose
+            self._pose = Pose(hz % 360.0, v % 360.0, self.clock())
+            return self._pose
+
+    def pose(self) -> Pose:
+        with self._lock:
+            return self._pose
+
+    def poses(self) -> tuple[Pose, Pose]:
+        """(previous pose, current pose), read atomically."""
+        with self._lock:
+            return self._previous, self._pose
+
+    def azimuth(self, hz: float) -> float:
+        """Geographic azimuth (deg, face left) of a horizontal-circle reading."""
+        return (hz - self.hz_mark_left + self.mark_azimuth) % 360.0
+
+    def hz_for_azimuth(self, azimuth: float, face: str = "left") -> float:
+        """Horizontal-circle reading that points the face-left telescope axis at ``azimuth``."""
+        hz = azimuth - self.mark_azimuth + self.hz_mark_left
+        return hz % 360.0 if face == "left" else (hz + 180.0) % 360.0
+
+    @staticmethod
+    def phi_xi(pose: Pose, theo: VirtualTheodolite) -> tuple[float, float]:
+        return math.radians(theo.azimuth(pose.hz)), math.radians(pose.v)
+
+
+class SimulatedFluxgate:
+    """Fluxgate physics: ``reading(t)`` (nT) for the theodolite pose and the field at ``t``.
+
+    After a pose change the output relaxes from the old to the new value as
+    ``exp(-(t - t_change) / tau)``; ``noise`` (nT rms) is added per sample from a seeded RNG.
+    ``settled(t)`` is true once the remaining transient is below 0.01 nT.
+    """
+
+    def __init__(
+        self,
+        field: FieldModel,
+        theodolite: VirtualTheodolite,
+        errors: InstrumentErrors,
+        *,
+        tau: float = 0.15,
+        noise: float = 0.05,
+        seed: int = 2,
+    ):
+        self.field = field
+        self.theodolite = theodolite
+        self.errors = errors
+        self.tau = float(tau)
+        self.noise = float(noise)
+        self._rng = np.random.default_rng(seed)
+        self._lock = threading.Lock()
+
+    def true_reading(self, t: float, pose: Pose | None = None) -> float:
+        """Noise-free, settled reading (nT) at ``t`` for ``pose`` (current pose by default)."""
+        pose = pose or self.theodolite.pose()
+        phi, xi = VirtualTheodolite.phi_xi(pose, self.theodolite)
+        st = self.field.at(t)
+        e = self.errors
+        return float(fluxgate_reading(st.D, st.I, st.F, phi, xi, e.delta, e.eps, e.s_off, e.c))
+
+    def reading(self, t: float) -> float:
+        """Simulated output (nT) at ``t``: settling transient plus noise."""
+        prev, cur = self.theodolite.poses()
+        s = self.true_reading(t, cur)
+        if self.tau > 0 and t - cur.t < 20 * self.tau:
+            s_prev = self.true_reading(t, prev)
+            s += (s_prev - s) * math.exp(-max(t - cur.t, 0.0) / self.tau)
+        with self._lock:
+            n = float(self._rng.normal(0.0, self.noise)) if self.noise > 0 else 0.0
+        return s + n
+
+    def settled(self, t: float) -> bool:
+        prev, cur = self.theodolite.poses()
+        if self.tau <= 0:
+            return True
+        jump = abs(self.true_reading(t, prev) - self.true_reading(t, cur))
+        return jump * math.exp(-max(t - cur.t, 0.0) / self.tau) < 0.01
