@@ -1,1 +1,10 @@
-"""diflux."""
+"""diflux: acquisition and evaluation of DI-flux absolute measurements.
+
+``from diflux import evaluate``; ``evaluate(mapping_or_path).as_dict()`` is the JSON result.
+"""
+
+from diflux.evaluate import EvaluationResult, evaluate
+from diflux.session import load_session
+
+__all__ = ["evaluate", "EvaluationResult", "load_session"]
+__version__ = "0.1.0"

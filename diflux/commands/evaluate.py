@@ -1,0 +1,99 @@
+"""``diflux evaluate``: evaluate a DI session file."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from importlib import resources
+
+HELP = "evaluate a DI session (D, I, instrument parameters, base values, residuals)"
+DESCRIPTION = """\
+Evaluate the DI-flux readings of a session file (JSON or YAML, format diflux-session/1) with the
+general method: instrument model, reduction for field changes with the variometer, robust
+Gauss-Newton, a-priori collimation, error bars, studentised residuals and outlier rejection.
+
+Without SESSION the bundled example (made by diflux's simulator) is evaluated.
+
+Exit status: 0 a solution was computed (warnings included), 2 unusable input, 3 no solution.
+
+Examples:
+  diflux evaluate                         # the bundled example session
+  diflux evaluate set.yaml --json         # one JSON object on stdout
+  diflux evaluate set.json --keep-all     # no outlier rejection
+"""
+
+EXAMPLE = "example-session.yaml"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("session", nargs="?", help="session file (.json/.yaml); default: bundled example")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of the report")
+    p.add_argument("--keep-all", action="store_true", help="do not reject outliers")
+    p.add_argument(
+        "--expected",
+        metavar="D,I",
+        help="expected field direction in degrees (overrides the session and IGRF)",
+    )
+    p.add_argument(
+        "--diagnose",
+        action="store_true",
+        help="when sigma_S is high, try known recording blunders and report what fixes the set",
+    )
+
+
+def example_path():
+    return resources.files("diflux").joinpath("data", EXAMPLE)
+
+
+def run(args: argparse.Namespace) -> int:
+    from diflux.errors import InputError
+    from diflux.evaluate import evaluate
+    from diflux.report import text_report
+
+    source = args.session
+    if source is None:
+        with resources.as_file(example_path()) as path:
+            source = str(path)
+            return _run(args, source, evaluate, text_report, InputError)
+    return _run(args, source, evaluate, text_report, InputError)
+
+
+def _run(args, source, evaluate, text_report, InputError) -> int:
+    expected = None
+    if args.expected:
+        try:
+            d, i = (float(x) for x in args.expected.split(","))
+        except ValueError:
+            raise InputError(f"--expected {args.expected!r}: give D,I in degrees, e.g. 4.3,64.4") from None
+        expected = (d, i)
+    result = evaluate(source, keep_all=args.keep_all, expected_field=expected)
+    diagnosis = None
+    if args.diagnose:
+        try:
+            from diflux.diagnose import diagnose
+        except ImportError:
+            print("diflux evaluate: --diagnose is not available in this build", file=sys.stderr)
+        else:
+            diagnosis = diagnose(source, result)
+    if args.json:
+        out = result.as_dict()
+        if diagnosis is not None:
+            out["diagnosis"] = diagnosis
+        json.dump(out, sys.stdout, indent=1)
+        sys.stdout.write("\n")
+    else:
+        sys.stdout.write(text_report(result))
+        if diagnosis:
+            sys.stdout.write("\nDiagnosis (corrections that make the set consistent, best first)\n")
+            for dg in diagnosis:
+                sys.stdout.write(
+                    f"  - {dg['kind']} readings {dg['readings']}: sigma_S "
+                    f"{dg['sigma_s_before']:.2f} -> {dg['sigma_s_after']:.2f} nT\n"
+                )
+        elif args.diagnose:
+            sys.stdout.write("\nDiagnosis: no known blunder explains the residuals\n")
+    if not result.ok:
+        print(f"diflux evaluate: no solution: {result.message}", file=sys.stderr)
+        return 3
+    return 0

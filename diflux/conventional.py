@@ -1,0 +1,68 @@
+"""The conventional DI formulas (seed eq. 1, 2; eq. 2 corrected) as a cross-check.
+
+Applies when a set has the eight conventional positions: four horizontal readings near E/W (two
+per face) and four in the magnetic meridian (north/south, up/down).  Each reading gives its own
+D or I from the model without collimation; the means over the four cancel delta, eps and S_off.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from diflux.solver import Problem, SolveResult
+
+_TOL = math.radians(2.0)
+
+
+def _mean_angle(a: np.ndarray) -> float:
+    return float(math.atan2(np.sin(a).mean(), np.cos(a).mean()))
+
+
+def cross_check(problem: Problem, res: SolveResult, F: np.ndarray) -> dict | None:
+    """Conventional D and I (degrees) and their differences to the general solution, or None."""
+    D0, I0 = res.p[0], res.p[1]
+    az = problem.azimuth(D0, I0)
+    xi = problem.xi
+    c = problem.c
+    used = res.used
+    horiz = used & (np.abs(np.cos(xi)) < math.sin(math.radians(1.0)))
+    # meridian readings: telescope azimuth within 2 deg of magnetic north or south
+    dphi = (D0 + problem.dD - az + math.pi) % (2 * math.pi) - math.pi
+    north = np.abs(dphi) < _TOL
+    south = np.abs(np.abs(dphi) - math.pi) < _TOL
+    merid = used & (north | south) & ~horiz
+    if horiz.sum() < 4 or merid.sum() < 4:
+        return None
+    faces = np.sin(xi) > 0
+    if len(set(faces[horiz])) < 2 or len(set(faces[merid])) < 2:
+        return None
+    H = F * np.cos(I0 + problem.dI)
+    Ds = []
+    for i in np.flatnonzero(horiz):
+        # S = c H sin(xi) cos(D - phi): D - phi near +-90 deg
+        x0 = math.copysign(math.pi / 2, dphi[i])
+        q = np.clip(problem.s[i] / (c * H[i] * math.sin(xi[i])), -1, 1)
+        x = math.copysign(math.acos(q), x0)
+        Ds.append(az[i] + x - problem.dD[i])
+    Is = []
+    for i in np.flatnonzero(merid):
+        q = float(np.clip(problem.s[i] / (c * F[i]), -1, 1))
+        if north[i]:  # S/cF = sin(xi - I)
+            cands = [xi[i] - math.asin(q), xi[i] - math.pi + math.asin(q)]
+        else:  # S/cF = -sin(xi + I)
+            cands = [-xi[i] - math.asin(q), -xi[i] + math.pi + math.asin(q)]
+        Ii = I0 + problem.dI[i]
+        best = min(cands, key=lambda a: abs((a - Ii + math.pi) % (2 * math.pi) - math.pi))
+        Is.append(Ii + ((best - Ii + math.pi) % (2 * math.pi) - math.pi) - problem.dI[i])
+    Dc = _mean_angle(np.array(Ds))
+    Ic = float(np.mean(Is))
+    return {
+        "D": math.degrees(Dc),
+        "I": math.degrees(Ic),
+        "n_declination": len(Ds),
+        "n_inclination": len(Is),
+        "D_minus_general_arcmin": math.degrees((Dc - D0 + math.pi) % (2 * math.pi) - math.pi) * 60,
+        "I_minus_general_arcmin": math.degrees(Ic - I0) * 60,
+    }

@@ -1,0 +1,490 @@
+"""The diflux session file (``format: diflux-session/1``): parse, validate, and hold as arrays.
+
+A session is a mapping (from JSON or YAML, same structure); :func:`load_session` turns it into a
+:class:`Session` with numpy arrays in SI-like units: times in seconds since the Unix epoch (UTC),
+circle readings in degrees, fluxgate and field values in nT.  Every problem raises
+:class:`diflux.errors.InputError` naming the file, the reading and what is wrong.
+"""
+
+from __future__ import annotations
+
+import difflib
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from datetime import UTC, date, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from diflux.angles import FULL_CIRCLE, to_degrees
+from diflux.errors import InputError
+
+FORMAT = "diflux-session/1"
+
+TOP_KEYS = {
+    "format": "the format tag, 'diflux-session/1'",
+    "station": "station code or {code, latitude, longitude, elevation}",
+    "angle_unit": "deg | gon | dms",
+    "sensor_sign": "+1 or -1",
+    "expected_field": "{D, I} in degrees",
+    "mark": "{azimuth, readings: [{hz, v}]}",
+    "readings": "list of {time, hz, v, s}",
+    "field": "{f} constant total field in nT",
+    "scalar": "{samples: [{time, f}]}",
+    "pillar_difference": "{f} in nT",
+    "variometer": "{orientation, samples}",
+    "reference_time": "ISO 8601 UTC",
+    "apriori": "{delta, sigma_delta, epsilon, sigma_epsilon} in degrees",
+    # additions of diflux (optional)
+    "observer": "name",
+    "pillar": "pillar name",
+    "theodolite": "instrument id",
+    "fluxgate": "instrument id",
+    "notes": "free text",
+    "evaluation": "{keep_all, outlier_threshold, min_outlier_nT}",
+    "meta": "free mapping for other tools",
+}
+READING_KEYS = {"time", "hz", "v", "s", "label", "meridian", "face", "superseded", "s_std", "note"}
+MARK_READING_KEYS = {"hz", "v", "face", "time", "label"}
+STATION_KEYS = {"code", "name", "latitude", "longitude", "elevation"}
+EVAL_KEYS = {"keep_all", "outlier_threshold", "min_outlier_nT"}
+
+
+@dataclass
+class Station:
+    """Station code and geodetic coordinates (degrees, metres); coordinates may be unknown."""
+
+    code: str = ""
+    latitude: float | None = None
+    longitude: float | None = None
+    elevation: float = 0.0
+
+
+@dataclass
+class Variometer:
+    """Variometer samples: ``t`` (M,) seconds UTC; ``comp`` (M, 3) nT as (h, e, z) or (x, y, z)."""
+
+    orientation: str
+    t: np.ndarray
+    comp: np.ndarray
+    max_gap: float | None = None
+
+
+@dataclass
+class Session:
+    """A validated DI session.  Arrays of readings have shape (N,)."""
+
+    source: str
+    station: Station
+    angle_unit: str
+    sensor_sign: int
+    t: np.ndarray  # (N,) s since epoch
+    hz: np.ndarray  # (N,) deg, horizontal circle
+    v: np.ndarray  # (N,) deg, vertical circle (zenith distance)
+    s: np.ndarray  # (N,) nT
+    meridian: np.ndarray  # (N,) bool: hz relative to the magnetic meridian
+    labels: list[str]
+    superseded: np.ndarray  # (N,) bool: replaced by a redo, not evaluated
+    mark_azimuth: float | None = None  # deg
+    mark_left: float | None = None  # deg, mean mark reading reduced to face left
+    mark_spread: float = 0.0  # deg, max deviation of single mark readings from the mean
+    expected_field: tuple[float, float] | None = None  # (D, I) degrees
+    field_f: float | None = None  # nT
+    scalar_t: np.ndarray | None = None
+    scalar_f: np.ndarray | None = None
+    pillar_difference: float = 0.0
+    variometer: Variometer | None = None
+    reference_time: float = 0.0
+    apriori: dict[str, float] = field(default_factory=dict)  # degrees
+    evaluation: dict[str, Any] = field(default_factory=dict)
+    raw: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        return len(self.t)
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _fail(src: str, where: str | None, msg: str) -> InputError:
+    return InputError(msg, source=src, where=where)
+
+
+def _unknown(keys, allowed, src, where):
+    for k in keys:
+        if k not in allowed:
+            close = difflib.get_close_matches(str(k), list(allowed), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise _fail(src, where, f"unknown key {k!r}{hint}")
+
+
+def parse_time(value: Any, src: str, where: str) -> float:
+    """ISO 8601 time (string or YAML datetime) to seconds since the epoch, UTC.
+
+    A time without zone is taken as UTC; a time with a zone is converted.
+    """
+    if isinstance(value, datetime):
+        dt = value
+    elif isinstance(value, date):
+        dt = datetime(value.year, value.month, value.day)
+    elif isinstance(value, str):
+        text = value.strip()
+        if text.endswith(("z", "Z")):
+            text = text[:-1] + "+00:00"
+        try:
+            dt = datetime.fromisoformat(text.replace(" ", "T", 1) if "T" not in text else text)
+        except ValueError:
+            raise _fail(src, where, f"time {value!r} is not ISO 8601 (e.g. 2018-08-29T07:42:00Z)") from None
+    else:
+        raise _fail(src, where, f"time {value!r} is not ISO 8601 (e.g. 2018-08-29T07:42:00Z)")
+    if dt.tzinfo is None:
+        dt = dt.replace(tzinfo=UTC)
+    return dt.timestamp()
+
+
+def format_time(t: float) -> str:
+    """Seconds since epoch to ISO 8601 UTC with a Z (milliseconds when not whole seconds)."""
+    dt = datetime.fromtimestamp(t, tz=UTC)
+    spec = "milliseconds" if abs(t - round(t)) > 5e-4 else "seconds"
+    return dt.isoformat(timespec=spec).replace("+00:00", "Z")
+
+
+def _number(value: Any, src: str, where: str, what: str, lo=-math.inf, hi=math.inf) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+        raise _fail(src, where, f"{what} = {value!r} is not a number")
+    try:
+        x = float(value)
+    except ValueError:
+        raise _fail(src, where, f"{what} = {value!r} is not a number") from None
+    if not math.isfinite(x):
+        raise _fail(src, where, f"{what} = {value!r} is not a finite number")
+    if not lo <= x <= hi:
+        raise _fail(src, where, f"{what} = {value!r} is out of range {lo:g} .. {hi:g}")
+    return x
+
+
+def _angle(value: Any, unit: str, src: str, where: str, what: str, circle: bool = True) -> float:
+    """An angle in the session's unit to degrees, checked against the circle's range."""
+    if isinstance(value, bool) or value is None or isinstance(value, (list, dict)):
+        raise _fail(src, where, f"{what} = {value!r} is not an angle")
+    try:
+        deg = to_degrees(value, unit)
+    except ValueError as e:
+        raise _fail(src, where, f"{what}: {e}") from None
+    if circle:
+        full = FULL_CIRCLE[unit]
+        raw = deg / (0.9 if unit == "gon" else 1.0)
+        if not 0 <= raw <= full:
+            u = "gon" if unit == "gon" else "deg"
+            raise _fail(src, where, f"{what} = {value!r} is out of range 0 .. {full:g} {u}")
+    return deg
+
+
+def _mapping(value: Any, src: str, where: str) -> Mapping:
+    if not isinstance(value, Mapping):
+        raise _fail(src, where, f"expected a mapping, got {type(value).__name__}")
+    return value
+
+
+def _list(value: Any, src: str, where: str) -> list:
+    if not isinstance(value, list):
+        raise _fail(src, where, f"expected a list, got {type(value).__name__}")
+    return value
+
+
+def face_of(v_deg: float) -> str:
+    """'left' for a vertical reading in (0, 180) deg (sensor up, telescope normal), else 'right'."""
+    return "left" if 0.0 < (v_deg % 360.0) < 180.0 else "right"
+
+
+def _read_file(path: Path) -> Mapping:
+    src = str(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError("no such file", source=src) from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise InputError(f"cannot read: {e}", source=src) from None
+    if path.suffix.lower() == ".json":
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as e:
+            raise InputError(f"invalid JSON: {e.msg}", source=src, where=f"line {e.lineno}") from None
+    else:
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as e:
+            mark = getattr(e, "problem_mark", None)
+            where = f"line {mark.line + 1}" if mark else None
+            problem = getattr(e, "problem", None) or str(e).splitlines()[0]
+            raise InputError(f"invalid YAML: {problem}", source=src, where=where) from None
+    if not isinstance(data, Mapping):
+        raise InputError("a session file must hold a mapping with 'readings'", source=src)
+    return data
+
+
+def _times_increasing(t: np.ndarray, src: str, what: str, strict: bool = True) -> None:
+    if t.size > 1:
+        d = np.diff(t)
+        bad = np.nonzero(d <= 0 if strict else d < 0)[0]
+        if bad.size:
+            i = int(bad[0]) + 1
+            raise _fail(src, f"{what} {i}", f"time is not after that of {what} {i - 1} (times out of order)")
+
+
+# --------------------------------------------------------------------------- main entry
+
+
+def load_session(source: Mapping | str | Path, name: str | None = None) -> Session:
+    """Validate a session mapping or read and validate a JSON/YAML session file.
+
+    ``name`` labels a mapping in messages (default ``"session"``).
+    """
+    if isinstance(source, Session):
+        return source
+    if isinstance(source, (str, Path)):
+        path = Path(source)
+        return parse_session(_read_file(path), str(path))
+    return parse_session(_mapping(source, name or "session", None), name or "session")
+
+
+def parse_session(d: Mapping, src: str = "session") -> Session:
+    """Validate the mapping ``d`` of a session; ``src`` names it in messages."""
+    _unknown(d.keys(), TOP_KEYS, src, None)
+    fmt = d.get("format")
+    if fmt is None:
+        raise _fail(src, None, f"missing 'format: {FORMAT}'")
+    if fmt != FORMAT:
+        raise _fail(src, "format", f"{fmt!r} is not supported (this is diflux reading {FORMAT!r})")
+
+    unit = d.get("angle_unit", "deg")
+    if unit not in FULL_CIRCLE:
+        raise _fail(src, "angle_unit", f"{unit!r} is not one of deg, gon, dms")
+
+    station = _station(d.get("station"), src)
+    sign = d.get("sensor_sign", 1)
+    if isinstance(sign, bool) or sign not in (1, -1):
+        raise _fail(src, "sensor_sign", f"{sign!r} must be +1 or -1")
+
+    # readings
+    rows = _list(d.get("readings"), src, "readings") if "readings" in d else None
+    if not rows:
+        raise _fail(src, "readings", "no readings")
+    n = len(rows)
+    t = np.empty(n)
+    hz = np.empty(n)
+    v = np.empty(n)
+    s = np.empty(n)
+    mer = np.zeros(n, dtype=bool)
+    sup = np.zeros(n, dtype=bool)
+    labels: list[str] = []
+    for i, r in enumerate(rows):
+        lab = r.get("label") if isinstance(r, Mapping) else None
+        where = f"reading {i}" + (f" ({lab})" if lab else "")
+        r = _mapping(r, src, where)
+        _unknown(r.keys(), READING_KEYS, src, where)
+        for k in ("time", "hz", "v", "s"):
+            if k not in r or r[k] is None:
+                raise _fail(src, where, f"missing '{k}'")
+        t[i] = parse_time(r["time"], src, where)
+        hz[i] = _angle(r["hz"], unit, src, where, "hz")
+        v[i] = _angle(r["v"], unit, src, where, "v")
+        s[i] = _number(r["s"], src, where, "s (nT)", -1e5, 1e5)
+        mer[i] = bool(r.get("meridian", False))
+        sup[i] = bool(r.get("superseded", False))
+        if "face" in r:
+            f = r["face"]
+            if f not in ("left", "right"):
+                raise _fail(src, where, f"face {f!r} must be 'left' or 'right'")
+            if face_of(v[i]) != f:
+                raise _fail(src, where, f"face {f!r} does not match v = {r['v']!r}")
+        labels.append(str(lab) if lab is not None else "")
+    _times_increasing(t, src, "reading", strict=False)
+
+    sess = Session(
+        source=src,
+        station=station,
+        angle_unit=unit,
+        sensor_sign=int(sign),
+        t=t,
+        hz=hz,
+        v=v,
+        s=s,
+        meridian=mer,
+        labels=labels,
+        superseded=sup,
+        raw=d,
+    )
+
+    if "mark" in d and d["mark"] is not None:
+        _mark(sess, _mapping(d["mark"], src, "mark"), unit, src)
+
+    if d.get("expected_field") is not None:
+        ef = _mapping(d["expected_field"], src, "expected_field")
+        _unknown(ef.keys(), {"D", "I", "F"}, src, "expected_field")
+        for k in ("D", "I"):
+            if k not in ef:
+                raise _fail(src, "expected_field", f"missing '{k}' (degrees)")
+        sess.expected_field = (
+            _number(ef["D"], src, "expected_field", "D (deg)", -360, 360),
+            _number(ef["I"], src, "expected_field", "I (deg)", -90, 90),
+        )
+
+    if d.get("field") is not None:
+        fd = _mapping(d["field"], src, "field")
+        _unknown(fd.keys(), {"f"}, src, "field")
+        if "f" not in fd:
+            raise _fail(src, "field", "missing 'f' (nT)")
+        sess.field_f = _number(fd["f"], src, "field", "f (nT)", 1000, 100000)
+
+    if d.get("scalar") is not None:
+        sc = _mapping(d["scalar"], src, "scalar")
+        _unknown(sc.keys(), {"samples", "instrument"}, src, "scalar")
+        samples = _list(sc.get("samples"), src, "scalar.samples")
+        if not samples:
+            raise _fail(src, "scalar.samples", "no samples")
+        st = np.empty(len(samples))
+        sf = np.empty(len(samples))
+        for j, smp in enumerate(samples):
+            w = f"scalar sample {j}"
+            smp = _mapping(smp, src, w)
+            _unknown(smp.keys(), {"time", "f"}, src, w)
+            if "time" not in smp or "f" not in smp:
+                raise _fail(src, w, "needs 'time' and 'f'")
+            st[j] = parse_time(smp["time"], src, w)
+            sf[j] = _number(smp["f"], src, w, "f (nT)", 1000, 100000)
+        _times_increasing(st, src, "scalar sample")
+        sess.scalar_t, sess.scalar_f = st, sf
+
+    if sess.field_f is None and sess.scalar_f is None:
+        raise _fail(src, None, "no total field: give 'field: {f: ...}' or 'scalar: {samples: ...}'")
+
+    if d.get("pillar_difference") is not None:
+        pd = _mapping(d["pillar_difference"], src, "pillar_difference")
+        _unknown(pd.keys(), {"f"}, src, "pillar_difference")
+        sess.pillar_difference = _number(pd.get("f", 0.0), src, "pillar_difference", "f (nT)", -1e4, 1e4)
+
+    if d.get("variometer") is not None:
+        sess.variometer = _variometer(_mapping(d["variometer"], src, "variometer"), src)
+
+    if d.get("reference_time") is not None:
+        sess.reference_time = parse_time(d["reference_time"], src, "reference_time")
+    else:
+        live = ~sup
+        sess.reference_time = float(t[live][0] if live.any() else t[0])
+
+    if d.get("apriori") is not None:
+        ap = _mapping(d["apriori"], src, "apriori")
+        _unknown(ap.keys(), {"delta", "sigma_delta", "epsilon", "sigma_epsilon"}, src, "apriori")
+        out: dict[str, float] = {}
+        for k in ("delta", "epsilon"):
+            sk = f"sigma_{k}"
+            if (k in ap) != (sk in ap):
+                raise _fail(src, "apriori", f"'{k}' and '{sk}' go together (degrees)")
+            if k in ap:
+                out[k] = _number(ap[k], src, "apriori", f"{k} (deg)", -5, 5)
+                out[sk] = _number(ap[sk], src, "apriori", f"{sk} (deg)", 0, 90)
+                if out[sk] <= 0:
+                    raise _fail(src, "apriori", f"{sk} must be positive")
+        sess.apriori = out
+
+    if d.get("evaluation") is not None:
+        ev = _mapping(d["evaluation"], src, "evaluation")
+        _unknown(ev.keys(), EVAL_KEYS, src, "evaluation")
+        sess.evaluation = dict(ev)
+    return sess
+
+
+def _station(value: Any, src: str) -> Station:
+    if value is None:
+        return Station()
+    if isinstance(value, str):
+        return Station(code=value)
+    st = _mapping(value, src, "station")
+    _unknown(st.keys(), STATION_KEYS, src, "station")
+    out = Station(code=str(st.get("code", "")))
+    if st.get("latitude") is not None:
+        out.latitude = _number(st["latitude"], src, "station", "latitude", -90, 90)
+    if st.get("longitude") is not None:
+        out.longitude = _number(st["longitude"], src, "station", "longitude", -360, 360)
+    if st.get("elevation") is not None:
+        out.elevation = _number(st["elevation"], src, "station", "elevation (m)", -1000, 10000)
+    return out
+
+
+def _mark(sess: Session, mk: Mapping, unit: str, src: str) -> None:
+    _unknown(mk.keys(), {"azimuth", "readings", "name"}, src, "mark")
+    if "azimuth" not in mk:
+        raise _fail(src, "mark", "missing 'azimuth' (geographic azimuth of the mark)")
+    sess.mark_azimuth = _angle(mk["azimuth"], unit, src, "mark", "azimuth")
+    rows = _list(mk.get("readings"), src, "mark.readings")
+    if not rows:
+        raise _fail(src, "mark.readings", "no mark readings")
+    lefts = []
+    for j, r in enumerate(rows):
+        w = f"mark reading {j}"
+        r = _mapping(r, src, w)
+        _unknown(r.keys(), MARK_READING_KEYS, src, w)
+        if "hz" not in r:
+            raise _fail(src, w, "missing 'hz'")
+        h = _angle(r["hz"], unit, src, w, "hz")
+        if "v" in r:
+            face = face_of(_angle(r["v"], unit, src, w, "v"))
+            if "face" in r and r["face"] != face:
+                raise _fail(src, w, f"face {r['face']!r} does not match v = {r['v']!r}")
+        elif r.get("face") in ("left", "right"):
+            face = r["face"]
+        else:
+            raise _fail(src, w, "the face is missing: give 'v' (vertical circle) or 'face: left|right'")
+        lefts.append(h - 180.0 if face == "right" else h)
+    a = np.radians(lefts)
+    mean = math.degrees(math.atan2(np.sin(a).mean(), np.cos(a).mean())) % 360.0
+    dev = (np.asarray(lefts) - mean + 180.0) % 360.0 - 180.0
+    sess.mark_left = mean
+    sess.mark_spread = float(np.max(np.abs(dev)))
+
+
+def _variometer(vm: Mapping, src: str) -> Variometer:
+    _unknown(vm.keys(), {"orientation", "samples", "max_gap", "instrument"}, src, "variometer")
+    orient = str(vm.get("orientation", "HEZ")).upper()
+    if orient not in ("HEZ", "XYZ"):
+        raise _fail(src, "variometer.orientation", f"{orient!r} must be HEZ or XYZ")
+    keys = ("h", "e", "z") if orient == "HEZ" else ("x", "y", "z")
+    samples = _list(vm.get("samples"), src, "variometer.samples")
+    if not samples:
+        raise _fail(src, "variometer.samples", "no samples")
+    m = len(samples)
+    t = np.empty(m)
+    comp = np.empty((m, 3))
+    for j, smp in enumerate(samples):
+        w = f"variometer sample {j}"
+        smp = _mapping(smp, src, w)
+        _unknown(smp.keys(), {"time", *keys}, src, w)
+        for k in ("time", *keys):
+            if k not in smp:
+                raise _fail(src, w, f"missing '{k}' ({orient} variometer)")
+        t[j] = parse_time(smp["time"], src, w)
+        for c, k in enumerate(keys):
+            comp[j, c] = _number(smp[k], src, w, f"{k} (nT)", -1e5, 1e5)
+    _times_increasing(t, src, "variometer sample")
+    gap = vm.get("max_gap")
+    return Variometer(
+        orientation=orient,
+        t=t,
+        comp=comp,
+        max_gap=None if gap is None else _number(gap, src, "variometer", "max_gap (s)", 0, 1e6),
+    )
+
+
+def dump_session(mapping: Mapping, path: str | Path) -> None:
+    """Write a session mapping as JSON (``.json``) or YAML (anything else)."""
+    p = Path(path)
+    if p.suffix.lower() == ".json":
+        p.write_text(json.dumps(mapping, indent=1, default=str) + "\n", encoding="utf-8")
+    else:
+        p.write_text(yaml.safe_dump(dict(mapping), sort_keys=False, allow_unicode=True), encoding="utf-8")

@@ -1,0 +1,627 @@
+"""The general DI-flux solver (seed 3.1.3-3.1.5): first guess, linear stage, damped Gauss-Newton,
+a-priori rows, covariance, studentised residuals and outlier rejection.
+
+Pure numpy; angles in radians, field and fluxgate values in nT.  The parameter vector is
+``p = (D, I, delta, eps, s_off)`` (rad, rad, rad, rad, nT).  Residuals are *observed minus model*
+(nT).  Non-convergence and degenerate geometry are reported in :class:`SolveResult` (``status``,
+``message``), never raised.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+from scipy.special import stdtrit
+
+from diflux.model import (
+    N_PARAMS,
+    PARAM_NAMES,
+    direction_from_vector,
+    field_unit_vector,
+    pointing_vector,
+)
+
+#: nominal sigma_S (nT) used to weight a-priori rows before the data give their own estimate
+NOMINAL_SIGMA_S = 1.0
+_SQRT_EPS = 1e-9
+
+
+class Status(Enum):
+    """Outcome of a solve; ``message`` of the result says what to do."""
+
+    CONVERGED = "converged"
+    MAX_ITERATIONS = "max_iterations"
+    RANK_DEFICIENT = "rank_deficient"
+    TOO_FEW_READINGS = "too_few_readings"
+    NOT_FINITE = "not_finite"
+
+    @property
+    def ok(self) -> bool:
+        return self in (Status.CONVERGED, Status.MAX_ITERATIONS)
+
+
+@dataclass
+class Apriori:
+    """A-priori collimation (seed eq. 7), radians; ``None`` where not given."""
+
+    delta: float | None = None
+    sigma_delta: float | None = None
+    eps: float | None = None
+    sigma_eps: float | None = None
+
+    def rows(self) -> list[tuple[int, float, float]]:
+        """(parameter index, value, sigma) of each a-priori row."""
+        out = []
+        if self.delta is not None:
+            out.append((2, self.delta, self.sigma_delta))
+        if self.eps is not None:
+            out.append((3, self.eps, self.sigma_eps))
+        return out
+
+
+@dataclass
+class Problem:
+    """The readings of one solve.  All arrays have shape (N,).
+
+    ``phi``: geographic azimuth of the telescope for face left (rad); for ``meridian`` readings the
+    azimuth *relative to the magnetic meridian* (the solved D is added).  ``xi``: zenith distance
+    (rad).  ``s``: fluxgate (nT).  ``F``: total field at each reading (nT).  ``dD``, ``dI``: field
+    changes since the reference time (rad).  ``c``: sensor sign.
+    """
+
+    phi: np.ndarray
+    xi: np.ndarray
+    s: np.ndarray
+    F: np.ndarray
+    c: float = 1.0
+    dD: np.ndarray | float = 0.0
+    dI: np.ndarray | float = 0.0
+    meridian: np.ndarray | None = None
+    apriori: Apriori = field(default_factory=Apriori)
+
+    def __post_init__(self) -> None:
+        n = len(self.phi)
+        self.phi = np.asarray(self.phi, dtype=float)
+        self.xi = np.asarray(self.xi, dtype=float)
+        self.s = np.asarray(self.s, dtype=float)
+        self.F = np.broadcast_to(np.asarray(self.F, dtype=float), (n,))
+        self.dD = np.broadcast_to(np.asarray(self.dD, dtype=float), (n,))
+        self.dI = np.broadcast_to(np.asarray(self.dI, dtype=float), (n,))
+        m = np.zeros(n, bool) if self.meridian is None else np.asarray(self.meridian, dtype=bool)
+        self.meridian = m
+        self._mer = m.astype(float)
+        self._cF = self.c * self.F
+
+    @property
+    def n(self) -> int:
+        return len(self.phi)
+
+    def azimuth(self, D0: float, I0: float = 0.0) -> np.ndarray:
+        """Geographic azimuth (rad) of every reading for the field direction (D0, I0).
+
+        Meridian readings point relative to magnetic north, the direction of the horizontal
+        component of the field: D0, or D0 + pi when the parameters have cos I0 < 0.
+        """
+        return self.phi + self._mer * meridian_azimuth(D0, I0)
+
+    def subset(self, idx: np.ndarray) -> _Rows:
+        """The readings ``idx`` with their a-priori rows, arrays gathered once for the solve."""
+        return _Rows(self, idx)
+
+    def model_and_jacobian(self, p: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Model S (k,) and Jacobian (k, 5) for readings ``idx``."""
+        sub = _Rows(self, idx)
+        return sub.model(p, jac=True)
+
+
+class _Rows:
+    """Readings of one solve, gathered; evaluates the model, residual rows and Jacobian."""
+
+    __slots__ = ("phi", "xi", "s", "cF", "dD", "dI", "mer", "k", "ap")
+
+    def __init__(self, pr: Problem, idx: np.ndarray):
+        self.phi = pr.phi[idx]
+        self.xi = pr.xi[idx]
+        self.s = pr.s[idx]
+        self.cF = pr._cF[idx]
+        self.dD = pr.dD[idx]
+        self.dI = pr.dI[idx]
+        self.mer = pr._mer[idx]
+        self.k = len(idx)
+        self.ap = pr.apriori.rows()
+
+    def model(self, p: np.ndarray, jac: bool = False):
+        D0, I0, delta, eps, s_off = p
+        dphi = D0 - self.mer * meridian_azimuth(D0, I0) + self.dD - self.phi
+        I = I0 + self.dI  # noqa: E741
+        xe = self.xi + eps
+        cF = self.cF
+        sI, cI = np.sin(I), np.cos(I)
+        sx, cx = np.sin(xe), np.cos(xe)
+        cd, sd = np.cos(dphi), np.sin(dphi)
+        cFcI = cF * cI
+        model = cFcI * (sx * cd + delta * sd) - cF * sI * cx + s_off
+        if not jac:
+            return model
+        J = np.empty((self.k, N_PARAMS))
+        J[:, 0] = cFcI * (delta * cd - sx * sd) * (1.0 - self.mer)
+        J[:, 1] = -cF * (cI * cx + sI * (sx * cd + delta * sd))
+        J[:, 2] = cFcI * sd
+        J[:, 3] = cF * sI * sx + cFcI * cx * cd
+        J[:, 4] = 1.0
+        return model, J
+
+    def rows(self, p: np.ndarray, weights: list[tuple[int, float, float]], jac: bool = True):
+        """Stacked residuals (k + a,) observed minus model incl. weighted a-priori rows, and the
+        Jacobian of the model rows (k + a, 5) when ``jac``."""
+        if jac:
+            m, J = self.model(p, True)
+        else:
+            m = self.model(p, False)
+        r = self.s - m
+        if weights:
+            ra = np.array([-w * (p[j] - val) for j, val, w in weights])
+            r = np.concatenate([r, ra])
+            if jac:
+                Ja = np.zeros((len(weights), N_PARAMS))
+                for k, (j, _, w) in enumerate(weights):
+                    Ja[k, j] = w
+                J = np.vstack([J, Ja])
+        return (r, J) if jac else r
+
+
+@dataclass
+class SolveResult:
+    """Result of :func:`solve` (in the spirit of scipy's ``OptimizeResult``).
+
+    ``p`` (5,) parameters; ``std`` (5,) standard errors; ``cov`` (5, 5); ``residuals`` (N,)
+    observed minus model in nT for every reading (rejected ones included, as predicted);
+    ``used`` (N,) bool; ``reasons`` (N,) why a reading is not used ('' if used);
+    ``studentized`` (N,) externally studentised residuals (NaN where undefined);
+    ``sigma_s`` nT; ``dof`` degrees of freedom.
+    """
+
+    status: Status
+    message: str
+    p: np.ndarray
+    iterations: int = 0
+    residuals: np.ndarray = field(default_factory=lambda: np.empty(0))
+    used: np.ndarray = field(default_factory=lambda: np.empty(0, bool))
+    reasons: list[str] = field(default_factory=list)
+    studentized: np.ndarray = field(default_factory=lambda: np.empty(0))
+    sigma_s: float = float("nan")
+    dof: int = 0
+    cov: np.ndarray = field(default_factory=lambda: np.full((N_PARAMS, N_PARAMS), np.nan))
+    std: np.ndarray = field(default_factory=lambda: np.full(N_PARAMS, np.nan))
+    warnings: list[str] = field(default_factory=list)
+    sense_from: str = "data"
+
+    @property
+    def converged(self) -> bool:
+        return self.status is Status.CONVERGED
+
+    @property
+    def ok(self) -> bool:
+        return self.status.ok
+
+
+def meridian_azimuth(D0: float, I0: float) -> float:
+    """Azimuth (rad) of magnetic north for parameters (D0, I0) that may have |I0| > 90 deg."""
+    return D0 + np.pi if np.cos(I0) < 0 else D0
+
+
+# --------------------------------------------------------------------------- first guess
+
+
+def first_guess(problem: Problem, idx: np.ndarray, D_north: float = 0.0) -> np.ndarray:
+    """Field direction (3,) from the normal of the least-squares plane through the pointing
+    vectors (seed 3.1.4), without its sense.  Meridian readings are pointed relative to magnetic
+    north at azimuth ``D_north`` (rad)."""
+    P = pointing_vector(problem.phi[idx] + problem.meridian[idx] * D_north, problem.xi[idx])
+    _, _, vt = np.linalg.svd(P, full_matrices=False)
+    return vt[-1]
+
+
+def _params_from_vector(b: np.ndarray) -> np.ndarray:
+    D, I = direction_from_vector(b)  # noqa: E741
+    return np.array([D, I, 0.0, 0.0, 0.0])
+
+
+def normalise(p: np.ndarray) -> np.ndarray:
+    """Same field vector with I in [-90, 90] deg and D in (-180, 180] deg (rad)."""
+    p = np.array(p, dtype=float)
+    I = (p[1] + np.pi) % (2 * np.pi) - np.pi  # noqa: E741
+    D = p[0]
+    if I > np.pi / 2:
+        I, D = np.pi - I, D + np.pi  # noqa: E741
+    elif I < -np.pi / 2:
+        I, D = -np.pi - I, D + np.pi  # noqa: E741
+    p[0] = -((-D + np.pi) % (2 * np.pi) - np.pi)
+    p[1] = I
+    return p
+
+
+# --------------------------------------------------------------------------- least squares
+
+
+def levenberg_marquardt(
+    sub: _Rows,
+    p0: np.ndarray,
+    weights: list[tuple[int, float, float]],
+    max_iter: int = 60,
+) -> tuple[np.ndarray, float, int, bool]:
+    """Damped Gauss-Newton (Levenberg-Marquardt with Marquardt column scaling).
+
+    Each iteration takes one SVD of the scaled Jacobian (never the normal equations) and tries
+    damping factors on it until the cost decreases.  Returns ``(p, cost, iterations,
+    converged)``, ``cost`` the sum of squared rows (readings and a-priori).
+    """
+    p = np.array(p0, dtype=float)
+    r, J = sub.rows(p, weights)
+    cost = float(r @ r)
+    lam = 1e-8
+    for it in range(1, max_iter + 1):
+        scale = np.sqrt(np.einsum("ij,ij->j", J, J)) + 1e-30
+        U, sv, Vt = np.linalg.svd(J / scale, full_matrices=False)
+        utr = U.T @ r
+        while True:
+            dp = (Vt.T @ (sv / (sv * sv + lam) * utr)) / scale
+            p_new = p + dp
+            r_new = sub.rows(p_new, weights, jac=False)
+            cost_new = float(r_new @ r_new)
+            if np.isfinite(cost_new) and cost_new <= cost:
+                break
+            lam = max(lam * 10.0, 1e-6)
+            if lam > 1e8:
+                return p, cost, it, _small_step(dp) or cost == 0.0
+        converged = _small_step(dp) or (cost - cost_new) <= 1e-14 * cost
+        p, cost = p_new, cost_new
+        lam = lam * 0.1 if lam > 1e-10 else 0.0
+        if converged:
+            return p, cost, it, True
+        r, J = sub.rows(p, weights)
+    return p, cost, max_iter, False
+
+
+def _small_step(dp: np.ndarray) -> bool:
+    return bool(np.all(np.abs(dp[:4]) < 1e-11) and abs(dp[4]) < 1e-7)
+
+
+def linear_stage(
+    sub: _Rows, p0: np.ndarray, weights: list[tuple[int, float, float]]
+) -> tuple[np.ndarray, float]:
+    """One linear solve for (dD, dI, delta, eps, s_off) at the first guess; returns the new
+    parameters and their cost.  The guess's direction is kept when the linear step moved it
+    implausibly far (it is a local model only)."""
+    r, J = sub.rows(p0, weights)
+    dp = np.linalg.lstsq(J, r, rcond=None)[0]
+    p = p0 + dp
+    if np.any(np.abs(dp[:2]) > 0.2) or not np.all(np.isfinite(dp)):
+        p[:2] = p0[:2]
+    rr = sub.rows(p, weights, jac=False)
+    return p, float(rr @ rr)
+
+
+# --------------------------------------------------------------------------- statistics
+
+
+@dataclass
+class _Stats:
+    sigma_s: float
+    dof: int
+    cov: np.ndarray
+    std: np.ndarray
+    leverage: np.ndarray  # (k,) of used readings
+    rank_ok: bool
+    null_params: list[str]
+
+
+def _statistics(J: np.ndarray, r: np.ndarray, k: int) -> _Stats:
+    """Covariance sigma^2 (J^T J)^-1 via SVD of the weighted Jacobian ``J`` (k + a, 5) and the
+    stacked residuals ``r``; ``k`` readings come first."""
+    scale = np.sqrt(np.einsum("ij,ij->j", J, J))
+    scale[scale == 0] = 1.0
+    U, sv, Vt = np.linalg.svd(J / scale, full_matrices=False)
+    rank_ok = bool(sv[-1] > 1e-9 * sv[0])
+    null = []
+    if not rank_ok:
+        vnull = Vt[-1]
+        null = [PARAM_NAMES[j] for j in np.argsort(-np.abs(vnull)) if abs(vnull[j]) > 0.3]
+    dof = J.shape[0] - N_PARAMS
+    ssr = float(r @ r)
+    sigma = float(np.sqrt(ssr / dof)) if dof > 0 else float("nan")
+    inv_sv = np.where(sv > 1e-12 * sv[0], 1.0 / sv, 0.0)
+    V = Vt.T / scale[:, None]
+    cov_unit = (V * inv_sv**2) @ V.T
+    cov = sigma**2 * cov_unit if dof > 0 else np.full((N_PARAMS, N_PARAMS), np.nan)
+    lev = np.einsum("ij,ij->i", U[:k], U[:k])
+    return _Stats(sigma, dof, cov, np.sqrt(np.abs(np.diag(cov))), lev, rank_ok, null)
+
+
+def studentized(r: np.ndarray, lev: np.ndarray, ssr: float, dof: int) -> np.ndarray:
+    """Externally studentised (leave-one-out) residuals of the used readings, shape (k,)."""
+    if dof < 2:
+        return np.full(r.shape, np.nan)
+    one_h = np.clip(1.0 - lev, 1e-12, None)
+    s2_loo = (ssr - r**2 / one_h) / (dof - 1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return r / np.sqrt(np.clip(s2_loo, 1e-300, None) * one_h)
+
+
+def outlier_threshold(n_used: int, dof: int, alpha: float = 0.01) -> float:
+    """Bonferroni critical |t| for the largest of ``n_used`` externally studentised residuals with
+    ``dof - 1`` degrees of freedom, at family-wise level ``alpha``; at least 4."""
+    if dof < 2:
+        return float("inf")
+    return max(4.0, float(stdtrit(dof - 1, 1.0 - alpha / (2.0 * n_used))))
+
+
+# --------------------------------------------------------------------------- driver
+
+
+def _apriori_weights(problem: Problem, sigma_s: float) -> list[tuple[int, float, float]]:
+    return [(j, val, sigma_s / sig) for j, val, sig in problem.apriori.rows()]
+
+
+def _fit(problem: Problem, p0: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, float, int, bool, float]:
+    """Fit with a-priori weights iterated to the data's own sigma_S.  Returns
+    (p, cost of readings, iterations, converged, sigma_s used for the weights)."""
+    sub = problem.subset(idx)
+    sig = NOMINAL_SIGMA_S
+    total_it = 0
+    p = p0
+    for _ in range(4 if sub.ap else 1):
+        w = _apriori_weights(problem, sig)
+        p, cost, it, conv = levenberg_marquardt(sub, p, w)
+        total_it += it
+        if not sub.ap:
+            break
+        r = sub.rows(p, w, jac=False)
+        dof = len(r) - N_PARAMS
+        if dof <= 0:
+            break
+        new_sig = max(float(np.sqrt((r @ r) / dof)), 1e-3)
+        done = abs(new_sig - sig) <= 0.01 * sig
+        sig = new_sig
+        if done:
+            break
+    r_read = sub.s - sub.model(p)
+    return p, float(r_read @ r_read), total_it, conv, sig
+
+
+def _start_points(problem: Problem, idx: np.ndarray) -> list[np.ndarray]:
+    """Starting parameter vectors for both senses of the field line (plane fit, seed 3.1.4).
+
+    Without meridian readings: both senses of the plane normal.  With them, magnetic north is
+    first estimated from the other readings (plane normal, or perpendicular to a single line of
+    E/W readings), and each of its two senses gives a plane fit oriented to it.
+    """
+    mer = problem.meridian[idx]
+    if not mer.any():
+        n = first_guess(problem, idx)
+        return [_params_from_vector(n), _params_from_vector(-n)]
+    other = idx[~mer]
+    P = pointing_vector(problem.phi[other], problem.xi[other])
+    _, sv, vt = np.linalg.svd(P, full_matrices=False)
+    if len(other) >= 3 and sv[1] > 0.1 * sv[0]:
+        D_n = float(np.arctan2(vt[-1][1], vt[-1][0]))
+    else:
+        D_n = float(np.arctan2(vt[0][1], vt[0][0])) + np.pi / 2
+    starts = []
+    for D in (D_n, D_n + np.pi):
+        n = first_guess(problem, idx, D)
+        if n[0] * np.cos(D) + n[1] * np.sin(D) < 0:
+            n = -n
+        starts.append(_params_from_vector(n))
+    return starts
+
+
+def fit_direction(
+    problem: Problem,
+    idx: np.ndarray,
+    expected_b: np.ndarray | None = None,
+    p0: np.ndarray | None = None,
+) -> tuple[np.ndarray, int, bool, list[str], str]:
+    """Solve for the parameters on readings ``idx``, deciding the field's sense.
+
+    With ``p0`` (a previous solution) only that start is used.  Otherwise both senses of the
+    plane fit are solved; the data decide when their costs differ by more than 25 sigma^2, else the
+    expected field decides.  Returns (p, iterations, converged, warnings, sense_from).
+    """
+    warnings: list[str] = []
+    if p0 is not None:
+        p, _, it, conv, _ = _fit(problem, p0, idx)
+        return p, it, conv, warnings, "previous solution"
+    sub = problem.subset(idx)
+    w = _apriori_weights(problem, NOMINAL_SIGMA_S)
+    lin = sorted((linear_stage(sub, st, w)[::-1] for st in _start_points(problem, idx)), key=lambda x: x[0])
+    k = len(idx)
+    dof = max(k + len(sub.ap) - N_PARAMS, 1)
+    fits = []
+    total_it = 0
+    for n_try, (lin_cost, start) in enumerate(lin):
+        if n_try == 1:
+            # the other sense only when its linear stage does not already rule it out
+            sigma2 = max(fits[0][0] / dof, 0.05**2)
+            if lin_cost - fits[0][0] > 100.0 * sigma2 * max(1.0, np.sqrt(dof)):
+                fits.append((lin_cost, start, False))
+                break
+        p, cost, it, conv, _ = _fit(problem, start, idx)
+        total_it += it
+        fits.append((cost, p, conv))
+        # escape from a wrong minimum: restart from offset collimation when the fit is poor
+        if k > N_PARAMS and np.sqrt(cost / (k - N_PARAMS)) > 20.0:
+            for de in (-0.003, 0.003):
+                alt = start.copy()
+                alt[3] += de
+                pa, ca, ita, conva, _ = _fit(problem, alt, idx)
+                total_it += ita
+                if ca < fits[-1][0]:
+                    fits[-1] = (ca, pa, conva)
+    fits.sort(key=lambda f: f[0])
+    (ca, pa, conva), (cb, pb, _) = fits
+    sigma2 = max(ca / dof, 0.05**2)
+    b_a = field_unit_vector(pa[0], pa[1])
+    decisive = (cb - ca) / sigma2 > 25.0
+    if decisive:
+        sense = "data"
+        if expected_b is not None and b_a @ expected_b < 0:
+            warnings.append(
+                "the readings put the field opposite to the expected field: check sensor_sign "
+                "and the signs of S"
+            )
+    elif expected_b is not None:
+        sense = "expected field"
+        b_b = field_unit_vector(pb[0], pb[1])
+        if b_b @ expected_b > b_a @ expected_b:
+            pa, conva = pb, fits[1][2]
+        warnings.append("the readings do not fix the sense of the field: taken from the expected field")
+    else:
+        sense = "data (weak)"
+        warnings.append(
+            "the readings do not fix the sense of the field and no expected field is known: "
+            "give expected_field or station coordinates"
+        )
+    return pa, total_it, conva, warnings, sense
+
+
+def solve(
+    problem: Problem,
+    used: np.ndarray | None = None,
+    expected_b: np.ndarray | None = None,
+    reject_outliers: bool = True,
+    alpha: float = 0.01,
+    min_outlier: float = 0.5,
+    p0: np.ndarray | None = None,
+) -> SolveResult:
+    """Solve the DI problem; optionally reject outliers one at a time.
+
+    ``used`` (N,) bool marks readings to consider (e.g. superseded ones are False).  Outliers are
+    rejected while the largest externally studentised residual exceeds the Bonferroni threshold
+    and its residual exceeds ``min_outlier`` nT, never going below 5 used rows (a-priori rows
+    count).  ``expected_b`` (3,) unit vector of the expected field decides the field's sense when
+    the data cannot.
+    """
+    n = problem.n
+    used = np.ones(n, bool) if used is None else np.array(used, dtype=bool)
+    reasons = ["" if u else "excluded" for u in used]
+    n_ap = len(problem.apriori.rows())
+    idx = np.flatnonzero(used)
+    if len(idx) + n_ap < N_PARAMS:
+        return SolveResult(
+            Status.TOO_FEW_READINGS,
+            f"{len(idx)} usable readings and {n_ap} a-priori rows: at least {N_PARAMS} equations "
+            "are needed; take more readings or give a-priori delta and epsilon",
+            np.full(N_PARAMS, np.nan),
+            residuals=np.full(n, np.nan),
+            used=used,
+            reasons=reasons,
+            studentized=np.full(n, np.nan),
+        )
+    degenerate = _degenerate_geometry(problem, idx)
+    if degenerate:
+        return SolveResult(
+            Status.RANK_DEFICIENT, degenerate, np.full(N_PARAMS, np.nan),
+            residuals=np.full(n, np.nan), used=used, reasons=reasons, studentized=np.full(n, np.nan),
+        )  # fmt: skip
+
+    p, it, conv, warnings, sense = fit_direction(problem, idx, expected_b, p0)
+    total_it = it
+    while True:
+        st, r_all, t_used, w = _evaluate(problem, p, idx)
+        if not reject_outliers or not st.rank_ok:
+            break
+        k = len(idx)
+        if k - 1 + n_ap < N_PARAMS or st.dof < 3:
+            break
+        j = int(np.nanargmax(np.abs(t_used))) if np.isfinite(t_used).any() else -1
+        if j < 0:
+            break
+        thr = outlier_threshold(k, st.dof, alpha)
+        if abs(t_used[j]) <= thr or abs(r_all[idx[j]]) <= min_outlier:
+            break
+        bad = idx[j]
+        reasons[bad] = (
+            f"outlier: studentised residual {t_used[j]:+.1f} beyond {thr:.1f} (residual {r_all[bad]:+.1f} nT)"
+        )
+        used[bad] = False
+        idx = np.flatnonzero(used)
+        p, _, it, conv, _ = _fit(problem, p, idx)
+        total_it += it
+
+    p_norm = normalise(p)
+    if abs(p_norm[1] - p[1]) > 1e-12:  # the representation changed: signs of the covariance too
+        st, r_all, t_used, w = _evaluate(problem, p_norm, idx)
+    p = p_norm
+    tstud = np.full(n, np.nan)
+    tstud[idx] = t_used
+    if not np.all(np.isfinite(p)):
+        status, msg = Status.NOT_FINITE, "the solution is not finite: check the readings"
+    elif not st.rank_ok:
+        status = Status.RANK_DEFICIENT
+        msg = (
+            "these positions cannot separate "
+            + " and ".join(st.null_params)
+            + (
+                ": add readings in the other face and tilted telescope positions, "
+                "or give a-priori delta and epsilon"
+            )
+        )
+    elif not conv:
+        status, msg = Status.MAX_ITERATIONS, "did not converge within the iteration limit"
+    else:
+        status, msg = Status.CONVERGED, "converged"
+    if st.dof <= 0 and status.ok:
+        warnings.append("no redundant readings: sigma_S and error bars cannot be estimated")
+    return SolveResult(
+        status=status,
+        message=msg,
+        p=p,
+        iterations=total_it,
+        residuals=r_all,
+        used=used,
+        reasons=reasons,
+        studentized=tstud,
+        sigma_s=st.sigma_s,
+        dof=st.dof,
+        cov=st.cov,
+        std=st.std,
+        warnings=warnings,
+        sense_from=sense,
+    )
+
+
+def _evaluate(problem: Problem, p: np.ndarray, idx: np.ndarray):
+    """Statistics at ``p``: stats, residuals of all readings (N,), studentised of used (k,), weights."""
+    n_ap = len(problem.apriori.rows())
+    k = len(idx)
+    # a-priori weights from the data's own sigma_S
+    r_all = problem.s - problem.subset(np.arange(problem.n)).model(p)
+    r_used = r_all[idx]
+    sig = NOMINAL_SIGMA_S
+    if n_ap:
+        dof0 = k + n_ap - N_PARAMS
+        sig = float(np.sqrt(max(r_used @ r_used, 1e-12) / dof0)) if dof0 > 0 else NOMINAL_SIGMA_S
+    w = _apriori_weights(problem, sig)
+    rr, JJ = problem.subset(idx).rows(p, w)
+    st = _statistics(JJ, rr, k)
+    t_used = studentized(r_used, st.leverage, float(rr @ rr), st.dof)
+    return st, r_all, t_used, w
+
+
+def _degenerate_geometry(problem: Problem, idx: np.ndarray) -> str:
+    """A named degeneracy of the positions that no amount of data fixes, or ''."""
+    xi = problem.xi[idx]
+    if np.all(np.abs(np.cos(xi)) < np.sin(np.radians(0.5))):
+        return (
+            "all readings horizontal: I is undetermined; add readings with the telescope "
+            "tilted (inclination positions)"
+        )
+    if problem.meridian[idx].all():
+        return (
+            "all readings were set to the magnetic meridian: D is undetermined; add the "
+            "horizontal (declination) readings"
+        )
+    return ""
