@@ -41,3 +41,5 @@ modbus:
   register_map: modbus_variometer
   drift: 0.2
   noise: 0.01
+control:
+  port: 5021                # local control channel of `diflux sim` (127.0.0.1; 0: a free port)

@@ -94,8 +94,9 @@ class InstrumentStatus:
 
     ``state`` is ``"ok"`` (fresh samples arriving), ``"stale"`` (port open but no sample for
     longer than the instrument's ``stale_after``), ``"reconnecting"`` (port lost or refused,
-    retrying with back-off) or ``"error"`` (data arrive but cannot be used: garbage, bad checksums, Modbus
-    exceptions).  ``reason`` says why in words; ``since`` is when the state was entered (UTC).
+    retrying with back-off) or ``"error"`` (data arrive but cannot be used: garbage, bad
+    checksums, Modbus exceptions).  ``reason`` says why in words; ``since`` is when the state
+    was entered (UTC).
     Counters: samples received, frames rejected, reconnections, and the last host-minus-instrument
     clock difference in seconds (None without instrument time).
     """

@@ -1,0 +1,85 @@
+"""``diflux sim``: run the simulated instruments behind real ports until stopped."""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+HELP = "run simulated instruments (fluxgate, variometers, scalar magnetometer) on local ports"
+DESCRIPTION = """\
+Start simulated instruments behind real ports, for trying diflux without hardware:
+
+  * a fluxgate electronics streaming text lines at 10 Hz (pseudo-terminal),
+  * a LEMI-style framed binary variometer (HEZ, 10 Hz, pseudo-terminal),
+  * a GSM-90-style Overhauser magnetometer (1 Hz, pseudo-terminal),
+  * a Modbus TCP variometer (XYZ, on 127.0.0.1:5020).
+
+All sample one seeded field model (main field from IGRF at the bundled station, daily
+variation, noise).  The serial devices appear as links in $DIFLUX_SIM_DIR (default
+/tmp/diflux-sim-<uid>), which is where the bundled instruments configuration looks, so
+'diflux monitor' in another terminal works with no files written.  A local control channel
+(127.0.0.1:5021, one command per line: 'pose HZ V', 'truth', 'fault fluxgate garbage 50',
+'help') turns the virtual theodolite and injects faults.
+
+Without --config the bundled sim.yaml is used; a file given with --config overrides its
+sections key by key (seed, field, theodolite, fluxgate, variometer, scalar, modbus, control).
+
+Examples:
+  diflux sim
+  diflux sim --disturbed --seed 7
+  diflux sim --config my-sim.yaml --seconds 60
+"""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--config", metavar="FILE", help="simulator set-up (YAML), see above")
+    parser.add_argument("--seed", type=int, help="seed of the field model and noise")
+    parser.add_argument(
+        "--disturbed", action="store_true", help="magnetic storm: tens of nT per minute"
+    )
+    parser.add_argument(
+        "--seconds", type=float, metavar="N", help="stop after N seconds (default: until Ctrl-C)"
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    from diflux.drivers.config import default_sim_dir
+    from diflux.errors import InputError
+    from diflux.sim.control import ControlServer
+    from diflux.sim.setup import SimulatedSetup
+
+    sim = SimulatedSetup(
+        args.config,
+        seed=args.seed,
+        disturbed=True if args.disturbed else None,
+        sim_dir=default_sim_dir(),
+        modbus_port=None,
+    )
+    sim.start()
+    control = None
+    try:
+        cport = int(sim.config.get("control", {}).get("port", 5021))
+        try:
+            control = ControlServer(sim, port=cport).start()
+        except OSError as err:
+            raise InputError(
+                f"cannot listen on 127.0.0.1:{cport} ({err.strerror or err})",
+                source="control channel",
+            ) from None
+        st = sim.station
+        truth = sim.truth()
+        print(f"diflux sim: station {st.code} ({st.latitude:.2f}, {st.longitude:.2f}), "
+              f"D {truth.D_deg:.3f} deg, I {truth.I_deg:.3f} deg, F {truth.F:.1f} nT"
+              + (", disturbed" if sim.field.disturbed else ""))  # fmt: skip
+        for name, ep in sim.endpoints().items():
+            print(f"  {name:18s} {ep}")
+        print(f"  {'control':18s} {control.address}  (try: echo help | nc 127.0.0.1 {cport})")
+        print("running; Ctrl-C to stop", flush=True)
+        t_end = time.monotonic() + args.seconds if args.seconds else None
+        while t_end is None or time.monotonic() < t_end:
+            time.sleep(0.2 if t_end is None else max(0.0, min(0.2, t_end - time.monotonic())))
+    finally:
+        if control is not None:
+            control.stop()
+        sim.stop()
+    return 0
