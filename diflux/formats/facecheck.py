@@ -105,11 +105,36 @@ def swap_mark_faces(session: dict) -> dict:
     full = 400.0 if unit == "gon" else 360.0
     new = dict(session)
     mark = dict(session["mark"])
-    mark["readings"] = [
-        {**r, "v": (full - float(r["v"])) % full} for r in session["mark"]["readings"]
-    ]
+    mark["readings"] = [{**r, "v": (full - float(r["v"])) % full} for r in session["mark"]["readings"]]
     new["mark"] = mark
     return new
+
+
+def _angle(d1: float, i1: float, d2: float, i2: float) -> float:
+    c = float(_unit(d1, i1) @ _unit(d2, i2))
+    return math.degrees(math.acos(max(-1.0, min(1.0, c))))
+
+
+def _solved_angles(
+    session: dict, expected: tuple[float, float] | None
+) -> tuple[float, float, tuple[float, float]] | None:
+    """Angles to the expected field of the solutions with the file's and the swapped faces.
+
+    Uses the evaluation core (imported lazily); None when it cannot evaluate the set.
+    """
+    try:
+        from diflux.evaluate import evaluate  # noqa: PLC0415 - optional, avoids import cycles
+    except ImportError:
+        return None
+    try:
+        r0 = evaluate(session, keep_all=True, expected_field=expected)
+        r1 = evaluate(swap_mark_faces(session), keep_all=True, expected_field=expected)
+    except Exception:  # noqa: BLE001 - any failure: fall back to the plane fit
+        return None
+    exp = expected or r0.expected
+    if exp is None or not (r0.ok and r1.ok):
+        return None
+    return _angle(r0.D, r0.I, *exp), _angle(r1.D, r1.I, *exp), exp
 
 
 def mark_face_swapped(
@@ -117,21 +142,27 @@ def mark_face_swapped(
 ) -> tuple[bool, str | None]:
     """Decide with the expected field whether the mark faces of ``session`` must be swapped.
 
-    Returns ``(swap, message)``; the message (for a warning) says what was decided and why,
-    or is None when nothing could or needed to be said.
+    Both face assignments fit the readings equally well (the field turns by 180 deg about the
+    vertical); the one whose solution lies nearer the expected field wins, and only when the
+    file's own assignment is more than ``tolerance_deg`` away.  The solutions come from the
+    evaluation core; where it cannot run, the plane fit through the mark-referenced pointing
+    vectors is used.  ``expected`` (D, I in degrees) may be None: the core then uses IGRF at the
+    session's station.  Returns ``(swap, message)``; the message is for a warning.
     """
-    if expected is None:
-        return False, None
-    a_kept = line_angle_to_expected(session, expected)
-    if a_kept is None:
-        return False, None
-    a_swap = line_angle_to_expected(swap_mark_faces(session), expected)
-    if a_swap is None:
-        return False, None
+    got = _solved_angles(session, expected)
+    if got is not None:
+        a_kept, a_swap, exp = got
+    else:
+        if expected is None:
+            return False, None
+        a_kept = line_angle_to_expected(session, expected)
+        a_swap = line_angle_to_expected(swap_mark_faces(session), expected)
+        if a_kept is None or a_swap is None:
+            return False, None
+        exp = expected
     if a_kept > tolerance_deg and a_swap < a_kept:
         return True, (
             f"mark faces swapped: with the file's convention the field would lie {a_kept:.0f} deg "
-            f"from the expected field (D {expected[0]:.1f}, I {expected[1]:.1f}), swapped "
-            f"{a_swap:.1f} deg"
+            f"from the expected field (D {exp[0]:.1f}, I {exp[1]:.1f}), swapped {a_swap:.1f} deg"
         )
     return False, None

@@ -41,9 +41,7 @@ def _read_bytes(path: Path) -> bytes:
                 names = [n for n in zf.namelist() if not n.endswith("/")]
                 if not names:
                     raise InputError("the zip archive is empty", source=str(path))
-                data_names = [
-                    n for n in names if n.lower().endswith((".sec", ".min", ".txt", ".iaga"))
-                ]
+                data_names = [n for n in names if n.lower().endswith((".sec", ".min", ".txt", ".iaga"))]
                 return zf.read((data_names or names)[0])
         return path.read_bytes()
     except (OSError, zipfile.BadZipFile) as err:
@@ -59,9 +57,7 @@ def read_iaga2002(path: str | Path) -> FieldSeries:
     return parse_iaga2002(_read_bytes(p), source=str(p))
 
 
-def _header_lines(
-    data: bytes, source: str
-) -> tuple[dict[str, str], list[str], list[str], int, int]:
+def _header_lines(data: bytes, source: str) -> tuple[dict[str, str], list[str], list[str], int, int]:
     """Parse the header; return (fields, comments, column names, data offset, line number)."""
     header: dict[str, str] = {}
     comments: list[str] = []
@@ -98,9 +94,7 @@ def _header_lines(
         key = body[:24].strip()
         value = body[24:].strip()
         if not key:
-            raise InputError(
-                "header line without a field name", source=source, where=f"line {lineno}"
-            )
+            raise InputError("header line without a field name", source=source, where=f"line {lineno}")
         header[key] = value
     raise InputError(
         "no 'DATE TIME DOY ...' column header: not an IAGA-2002 file or truncated",
@@ -116,9 +110,7 @@ def _element_letters(cols: list[str], station: str, source: str, lineno: int) ->
         else:
             letters.append(c[-1].upper())
     if len(set(letters)) != len(letters):
-        raise InputError(
-            f"repeated element in {' '.join(cols)}", source=source, where=f"line {lineno}"
-        )
+        raise InputError(f"repeated element in {' '.join(cols)}", source=source, where=f"line {lineno}")
     return letters
 
 
@@ -144,9 +136,7 @@ def parse_iaga2002(data: bytes, source: str = "<iaga2002>") -> FieldSeries:
         dt = np.diff(times).astype(np.int64)
         if (dt <= 0).any():
             k = int(np.argmax(dt <= 0)) + 1
-            raise InputError(
-                "time stamps not increasing", source=source, where=f"line {hdr_line + 1 + k}"
-            )
+            raise InputError("time stamps not increasing", source=source, where=f"line {hdr_line + 1 + k}")
     missing_to_nan(values)
     if header.get("Comment"):
         comments.append(header["Comment"])
@@ -216,9 +206,7 @@ def _parse_fast(body: bytes, ncols: int) -> tuple[np.ndarray | None, np.ndarray]
     return times, nums[:, 1:]
 
 
-def _parse_slow(
-    body: bytes, ncols: int, source: str, hdr_line: int
-) -> tuple[np.ndarray, np.ndarray]:
+def _parse_slow(body: bytes, ncols: int, source: str, hdr_line: int) -> tuple[np.ndarray, np.ndarray]:
     """Line-by-line parse; raises InputError naming the first bad line."""
     times: list[np.datetime64] = []
     rows: list[list[float]] = []
@@ -240,9 +228,7 @@ def _parse_slow(
                 raise ValueError
             t = np.datetime64(f"{parts[0]}T{parts[1]}", "ms")
         except ValueError:
-            raise InputError(
-                f"bad date/time {parts[0]} {parts[1]!r}", source=source, where=where
-            ) from None
+            raise InputError(f"bad date/time {parts[0]} {parts[1]!r}", source=source, where=where) from None
         try:
             vals = [float(x) for x in parts[3:]]
         except ValueError:

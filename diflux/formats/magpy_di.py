@@ -24,6 +24,7 @@ reading or as 0/180 (0/200 gon) meaning "set to the magnetic meridian" (``meridi
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -45,6 +46,7 @@ __all__ = [
 ]
 
 HALF = {"deg": 180.0, "gon": 200.0}
+_TIME_RE = re.compile(r"\d{4}-\d\d-\d\dT\d\d:\d\d(:\d\d(\.\d{1,6})?)?")
 FULL = {"deg": 360.0, "gon": 400.0}
 
 
@@ -91,7 +93,7 @@ def read_magpy_di(path: str | Path) -> MagpyDI:
 def _time(text: str, source: str, where: str) -> np.datetime64:
     t = text.strip().replace("_", "T")
     try:
-        if "T" not in t or len(t) < 16:
+        if not _TIME_RE.fullmatch(t):
             raise ValueError
         return np.datetime64(t, "ms")
     except ValueError:
@@ -202,9 +204,7 @@ def parse_magpy_di(text: str, source: str = "<magpy>") -> MagpyDI:
             raise InputError(f"{what} {value} out of range for unit {unit}", source=source)
     for p in positions:
         if abs(p.s) > 100000.0:
-            raise InputError(
-                f"fluxgate reading {p.s} nT is absurd", source=source, where=f"line {p.line}"
-            )
+            raise InputError(f"fluxgate reading {p.s} nT is absurd", source=source, where=f"line {p.line}")
     return MagpyDI(header, unit, az, miren, positions, ppm, result, source)
 
 
@@ -293,8 +293,12 @@ def magpy_to_session(
         "mark": {"azimuth": di.azimuth, "readings": mark_readings},
         "readings": readings,
         "reference_time": iso_time(di.positions[0].time),
-        "source": {"format": "magpy-di", "file": src, **{k: v for k, v in di.header.items()}},
+        "meta": {"imported_from": "magpy-di", "file": src, "header": dict(di.header)},
     }
+    for key, hkey in (("observer", "Observer"), ("pillar", "Pillar"), ("theodolite", "Theodolite"),
+                      ("fluxgate", "FGSensor")):  # fmt: skip
+        if di.header.get(hkey):
+            session[key] = di.header[hkey]
     if expected_field is not None:
         session["expected_field"] = {"D": float(expected_field[0]), "I": float(expected_field[1])}
 
@@ -339,8 +343,7 @@ def magpy_to_session(
     elif not face_from_file:
         warnings.append(
             f"{src}: the declination lines do not tell the face of the mark's 'up' readings; "
-            "taken as face left"
-            + ("" if expected is None else " (consistent with the expected field)")
+            "taken as face left" + ("" if expected is None else " (consistent with the expected field)")
         )
     return session, warnings
 
@@ -352,11 +355,8 @@ def session_to_magpy(session: dict, observer: str = "", theodolite: str = "") ->
     which the first 8 are horizontal (declination) in MagPy's order.  Raises
     :class:`InputError` saying what does not fit.
     """
-    src = (
-        str(session.get("source", {}).get("file", "session"))
-        if isinstance(session.get("source"), dict)
-        else "session"
-    )
+    meta = session.get("meta") if isinstance(session.get("meta"), dict) else {}
+    src = str(meta.get("file", "session"))
     unit = session.get("angle_unit", "deg")
     if unit not in HALF:
         raise InputError(f"MagPy DI files are in deg or gon, the session is in {unit}", source=src)
@@ -373,17 +373,12 @@ def session_to_magpy(session: dict, observer: str = "", theodolite: str = "") ->
         v = float(r["v"]) % FULL[unit]
         if min(abs(v - half / 2), abs(v - 3 * half / 2)) > half / 18:
             raise InputError(
-                f"reading {i}: MagPy's first 8 lines are horizontal declination readings, "
-                f"v = {r['v']}",
+                f"reading {i}: MagPy's first 8 lines are horizontal declination readings, v = {r['v']}",
                 source=src,
             )
     up_left = _is_face_left(float(readings[0]["v"]), unit)
-    ups = [
-        float(m["hz"]) for m in mark["readings"] if _is_face_left(float(m["v"]), unit) == up_left
-    ]
-    downs = [
-        float(m["hz"]) for m in mark["readings"] if _is_face_left(float(m["v"]), unit) != up_left
-    ]
+    ups = [float(m["hz"]) for m in mark["readings"] if _is_face_left(float(m["v"]), unit) == up_left]
+    downs = [float(m["hz"]) for m in mark["readings"] if _is_face_left(float(m["v"]), unit) != up_left]
     if not ups or not downs:
         raise InputError("MagPy DI files need mark readings in both faces", source=src)
 
@@ -396,7 +391,11 @@ def session_to_magpy(session: dict, observer: str = "", theodolite: str = "") ->
         pick(downs, nd - 2 if nd > 2 else 0), pick(downs, nd - 1),
         pick(ups, nu - 2 if nu > 2 else 0), pick(ups, nu - 1),
     ]  # fmt: skip
-    h = session.get("source", {}) if isinstance(session.get("source"), dict) else {}
+    h = dict(meta.get("header", {})) if isinstance(meta.get("header"), dict) else {}
+    for key, hkey in (("observer", "Observer"), ("pillar", "Pillar"), ("theodolite", "Theodolite"),
+                      ("fluxgate", "FGSensor")):  # fmt: skip
+        if session.get(key):
+            h[hkey] = str(session[key])
     t0 = str(readings[0]["time"])
     lines = [
         "# MagPy Absolutes",

@@ -151,8 +151,7 @@ class FieldSeries:
         cols = [np.round(comps[n][good], 4).tolist() for n in names]
         times = [iso_time(t) for t in w.times[good]]
         samples = [
-            {"time": t, **{n: c[i] for n, c in zip(names, cols, strict=True)}}
-            for i, t in enumerate(times)
+            {"time": t, **{n: c[i] for n, c in zip(names, cols, strict=True)}} for i, t in enumerate(times)
         ]
         return {"orientation": orient, "samples": samples}
 
@@ -172,11 +171,7 @@ class FieldSeries:
                 source=self.source,
             )
         fs = np.round(f[good], 4).tolist()
-        return {
-            "samples": [
-                {"time": iso_time(t), "f": fv} for t, fv in zip(w.times[good], fs, strict=True)
-            ]
-        }
+        return {"samples": [{"time": iso_time(t), "f": fv} for t, fv in zip(w.times[good], fs, strict=True)]}
 
 
 def missing_to_nan(a: np.ndarray) -> np.ndarray:

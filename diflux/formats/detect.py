@@ -1,0 +1,57 @@
+"""Recognise observatory files by content and read magnetometer series of any known format."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from diflux.errors import InputError
+from diflux.formats.series import FieldSeries
+
+#: DI formats ``diflux import`` understands (name -> one-line description).
+DI_FORMATS = {
+    "magpy": "MagPy DI text file ('# MagPy Absolutes', Miren:, Positions:)",
+    "usgs-json": "USGS web-absolutes observation JSON (null method)",
+    "xlsm": "USGS/DMI residual-method spreadsheet (.xlsm, needs openpyxl)",
+    "session": "a diflux session file (JSON or YAML), checked and copied",
+}
+
+
+def _head(path: Path, n: int = 4096) -> bytes:
+    try:
+        with path.open("rb") as fh:
+            return fh.read(n)
+    except OSError as err:
+        raise InputError(f"cannot read: {err.strerror or err}", source=str(path)) from None
+
+
+def detect_di_format(path: str | Path) -> str | None:
+    """The DI format of a file (a key of :data:`DI_FORMATS`), or None when it is none of them."""
+    p = Path(path)
+    suffix = p.suffix.lower()
+    if suffix in (".xlsm", ".xlsx"):
+        return "xlsm"
+    head = _head(p)
+    text = head.decode("utf-8", errors="replace")
+    from diflux.formats.magpy_di import looks_like_magpy_di  # noqa: PLC0415
+
+    if looks_like_magpy_di(text):
+        return "magpy"
+    stripped = text.lstrip()
+    if "diflux-session/" in text:
+        return "session"
+    if stripped.startswith("{") and '"data"' in text and ('"readings"' in text or '"mark"' in text):
+        return "usgs-json"
+    return None
+
+
+def read_field_series(path: str | Path, kind: str = "vector") -> FieldSeries:
+    """Read variometer (``kind="vector"``) or scalar data from IAGA-2002 (plain/zip) or ImagCDF."""
+    p = Path(path)
+    head = _head(p, 64)
+    from diflux.formats.imagcdf import looks_like_cdf, read_imagcdf  # noqa: PLC0415
+
+    if p.suffix.lower() == ".cdf" or looks_like_cdf(head):
+        return read_imagcdf(p, kind=kind)
+    from diflux.formats.iaga2002 import read_iaga2002  # noqa: PLC0415
+
+    return read_iaga2002(p)

@@ -1,0 +1,172 @@
+"""ImagCDF (INTERMAGNET CDF) magnetometer files, read with cdflib.
+
+ImagCDF 1.2: global attributes ``IagaCode``, ``ElementsRecorded`` (e.g. ``HEZF``),
+``Latitude``, ``Longitude``, ``Elevation``; one variable ``GeomagneticField<E>`` per element
+whose ``DEPEND_0`` attribute names its time-stamp variable (CDF_TIME_TT2000), ``FILLVAL``
+99999.0 for missing data.  Vector and scalar elements may have separate time axes, so the
+reader returns the elements that share one axis: the vector elements (``kind="vector"``) or the
+scalar ones (``kind="scalar"``).  A writer is provided for tests and data exchange.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from diflux.errors import InputError
+from diflux.formats.series import FieldSeries, missing_to_nan
+
+__all__ = ["read_imagcdf", "write_imagcdf", "looks_like_cdf"]
+
+_SCALAR = ("F", "S", "G")
+
+
+def looks_like_cdf(head: bytes) -> bool:
+    """True for the CDF magic number (version 3: 0xCDF30001)."""
+    return head[:4] in (b"\xcd\xf3\x00\x01", b"\xcd\xf2\x60\x02", b"\xcd\xf2\x00\x01")
+
+
+def _attr(g: dict, name: str, default=None):
+    v = g.get(name, default)
+    if isinstance(v, dict):  # cdflib < 1: {entry number: value}
+        v = next(iter(v.values()), default)
+    if isinstance(v, list | tuple | np.ndarray):
+        v = v[0] if len(v) else default
+    return v
+
+
+def read_imagcdf(path: str | Path, kind: str = "vector") -> FieldSeries:
+    """Read the ``kind`` ("vector" or "scalar") elements of an ImagCDF file (nT, NaN missing)."""
+    import cdflib  # noqa: PLC0415 - heavy import only when needed
+
+    p = Path(path)
+    src = str(p)
+    if kind not in ("vector", "scalar"):
+        raise ValueError(f"kind must be 'vector' or 'scalar', not {kind!r}")
+    try:
+        cdf = cdflib.CDF(str(p))
+        g = cdf.globalattsget()
+        info = cdf.cdf_info()
+    except FileNotFoundError:
+        raise InputError("cannot read: no such file", source=src) from None
+    except Exception as err:  # noqa: BLE001 - cdflib raises many types on corrupt files
+        raise InputError(f"not a readable CDF file ({err})", source=src) from None
+    zvars = list(getattr(info, "zVariables", []) or []) + list(getattr(info, "rVariables", []) or [])
+    elements = str(_attr(g, "ElementsRecorded", "") or "").strip().upper()
+    if not elements:
+        elements = "".join(v[-1] for v in zvars if v.startswith("GeomagneticField"))
+    wanted = [e for e in elements if (e in _SCALAR) == (kind == "scalar")]
+    if not wanted:
+        raise InputError(
+            f"no {kind} elements in the file (ElementsRecorded = {elements or 'none'})", source=src
+        )
+    values: dict[str, np.ndarray] = {}
+    times = None
+    tvar0 = None
+    try:
+        for e in wanted:
+            name = f"GeomagneticField{e}"
+            if name not in zvars:
+                raise InputError(f"element {e} listed but variable {name} missing", source=src)
+            attrs = cdf.varattsget(name)
+            tvar = str(_attr(attrs, "DEPEND_0", "") or "")
+            if tvar0 is None:
+                if tvar not in zvars:
+                    raise InputError(f"{name}: time variable {tvar!r} missing", source=src)
+                tvar0 = tvar
+                raw_t = cdf.varget(tvar)
+                times = cdflib.cdfepoch.to_datetime(np.atleast_1d(raw_t)).astype("datetime64[ms]")
+            elif tvar != tvar0:
+                continue  # another time axis: not part of this series
+            data = np.atleast_1d(np.asarray(cdf.varget(name), dtype=np.float64)).copy()
+            fill = _attr(attrs, "FILLVAL", 99999.0)
+            try:
+                data[data == float(fill)] = np.nan
+            except (TypeError, ValueError):
+                pass
+            missing_to_nan(data)
+            data[~np.isfinite(data)] = np.nan
+            if times is not None and data.shape[0] != times.shape[0]:
+                raise InputError(
+                    f"{name} has {data.shape[0]} values but {tvar0} has {times.shape[0]} times",
+                    source=src,
+                )
+            values[e] = data
+    except InputError:
+        raise
+    except Exception as err:  # noqa: BLE001
+        raise InputError(f"cannot read the data variables ({err})", source=src) from None
+    assert times is not None
+    if times.shape[0] > 1 and (np.diff(times).astype(np.int64) <= 0).any():
+        raise InputError(f"time stamps in {tvar0} not increasing", source=src)
+
+    def num(name: str) -> float | None:
+        try:
+            v = _attr(g, name)
+            return None if v is None else float(v)
+        except (TypeError, ValueError):
+            return None
+
+    return FieldSeries(
+        times=times,
+        values=values,
+        station=str(_attr(g, "IagaCode", "") or ""),
+        latitude=num("Latitude"),
+        longitude=num("Longitude"),
+        elevation=num("Elevation"),
+        data_type=str(_attr(g, "PublicationLevel", "") or ""),
+        interval="",
+        source=src,
+        header={k: str(_attr(g, k, "")) for k in g},
+    )
+
+
+def write_imagcdf(path: str | Path, vector: FieldSeries, scalar: FieldSeries | None = None) -> None:
+    """Write an ImagCDF file: vector elements on one time axis, optional scalar ones on another."""
+    import cdflib  # noqa: PLC0415
+    from cdflib import cdfwrite  # noqa: PLC0415
+
+    p = Path(path)
+    if p.exists():
+        p.unlink()
+    elements = "".join(vector.values) + ("".join(scalar.values) if scalar is not None else "")
+    cdf = cdfwrite.CDF(str(p), cdf_spec={"Compressed": False})
+    try:
+        gattrs = {
+            "FormatDescription": {0: "INTERMAGNET CDF Format"},
+            "FormatVersion": {0: "1.2"},
+            "IagaCode": {0: vector.station or "XXX"},
+            "ElementsRecorded": {0: elements},
+            "PublicationLevel": {0: "1"},
+        }
+        for key, val in (
+            ("Latitude", vector.latitude),
+            ("Longitude", vector.longitude),
+            ("Elevation", vector.elevation),
+        ):
+            if val is not None:
+                gattrs[key] = {0: [float(val), "CDF_DOUBLE"]}
+        cdf.write_globalattrs(gattrs)
+        for series, tname in ((vector, "GeomagneticVectorTimes"), (scalar, "GeomagneticScalarTimes")):
+            if series is None:
+                continue
+            ms = series.times.astype("datetime64[ms]").astype(np.int64)
+            tt = cdflib.cdfepoch.timestamp_to_tt2000(ms / 1000.0)
+            cdf.write_var(
+                {"Variable": tname, "Data_Type": 33, "Num_Elements": 1, "Rec_Vary": True,
+                 "Dim_Sizes": []},
+                var_attrs={},
+                var_data=np.asarray(tt, dtype=np.int64),
+            )  # fmt: skip
+            for e, v in series.values.items():
+                data = np.where(np.isfinite(v), v, 99999.0).astype(np.float64)
+                cdf.write_var(
+                    {"Variable": f"GeomagneticField{e}", "Data_Type": 45, "Num_Elements": 1,
+                     "Rec_Vary": True, "Dim_Sizes": []},
+                    var_attrs={"DEPEND_0": tname, "FILLVAL": [99999.0, "CDF_DOUBLE"],
+                               "ELEMENT": e, "UNITS": "nT"},
+                    var_data=data,
+                )  # fmt: skip
+    finally:
+        cdf.close()
