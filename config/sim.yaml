@@ -24,7 +24,7 @@ fluxgate:
   offset: 6.0               # nT
   sign: 1                   # sensor sign c
   noise: 0.05               # nT rms
-  tau: 0.15                 # s, settling after a pose change
+  tau: 0.1                  # s, settling time constant after a pose change
 variometer:
   rate: 10.0
   orientation: hez

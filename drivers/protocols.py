@@ -235,7 +235,7 @@ def decode_vario_frame(frame: bytes) -> VarioFrame:
     tag, flags, year, mon, day, hh, mm, ss, us, interval_ms, temp = _VARIO_HEAD.unpack_from(payload)
     try:
         t = datetime(year, mon, day, hh, mm, ss, us, tzinfo=UTC)
-    except ValueError as err:
+    except (ValueError, OverflowError) as err:
         raise ProtocolError(f"invalid GPS time in frame: {err}") from None
     if interval_ms == 0:
         raise ProtocolError("sample interval 0 ms")

@@ -136,9 +136,10 @@ class LineFramer:
                     continue
                 line, self._buf = bytes(self._buf), bytearray()
                 t0, self._t0 = self._t0, None
-                if self._overflow:
+                if self._overflow or len(line) > self.max_length + len(term):
+                    if self._synced:
+                        garbage.append(f"over-long line discarded ({len(line)} bytes at its end)")
                     self._overflow = False
-                    garbage.append(f"over-long line discarded ({len(line)} bytes at its end)")
                 elif self._synced:
                     lines.append((t0, line))
                 self._synced = True

@@ -122,7 +122,7 @@ class SimulatedFluxgate:
         theodolite: VirtualTheodolite,
         errors: InstrumentErrors,
         *,
-        tau: float = 0.15,
+        tau: float = 0.1,
         noise: float = 0.05,
         seed: int = 2,
     ):

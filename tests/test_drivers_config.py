@@ -1,0 +1,106 @@
+"""Loading and validating the YAML profiles: bundled defaults load, errors name file and key."""
+
+from __future__ import annotations
+
+import pytest
+
+from diflux.drivers.config import (
+    bundled,
+    default_sim_dir,
+    load_instruments,
+    load_register_map,
+    load_station,
+)
+from diflux.errors import InputError
+from diflux.sim.setup import load_sim_config
+
+
+def test_bundled_profiles_load():
+    inst = load_instruments()
+    assert inst.names() == ["fluxgate", "variometer", "scalar", "modbus_variometer"]
+    assert inst.roles()["modbus_variometer"] == "variometer"
+    assert inst.get("fluxgate").port == f"{default_sim_dir()}/fluxgate"
+    assert inst.get("modbus_variometer").register_map.counter_field == "counter"
+    st = load_station()
+    assert st.code == "DFX" and -90 <= st.latitude <= 90 and "M1" in st.marks
+    assert st.pillars["B"].f_difference == -1.6
+    assert load_sim_config()["fluxgate"]["rate"] == 10.0
+    assert bundled("sim.yaml").is_file()
+
+
+def _write(tmp_path, text, name="x.yaml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.parametrize(
+    "text, where, what",
+    [
+        ("instruments:\n  fg: {driver: fluxgate}\n", "instruments.fg.port", "missing"),
+        ("instruments:\n  fg: {driver: foo, port: /x}\n", "instruments.fg.driver", "one of"),
+        ("instruments:\n  fg: {driver: fluxgate, port: /x, latency: soon}\n",
+         "instruments.fg.latency", "must be a number"),
+        ("instruments:\n  fg: {driver: fluxgate, port: /x, sign: 2}\n", "instruments.fg.sign",
+         "1 or -1"),
+        ("instruments:\n  fg: {driver: fluxgate, port: /x, colour: red}\n",
+         "instruments.fg.colour", "unknown key"),
+        ("instruments:\n  fg: {driver: fluxgate, port: /x, line_format: fancy}\n",
+         "instruments.fg.line_format", "unknown profile"),
+        ("instruments:\n  fg: {driver: fluxgate, port: /x, line_format: {pattern: '(x'}}\n",
+         "instruments.fg.line_format.pattern", "invalid regular expression"),
+        ("instruments:\n  m: {driver: modbus, port: 5020}\n", "instruments.m.register_map",
+         "missing"),
+        ("instruments:\n  m: {driver: modbus, port: 5020, register_map: {fields: {x: {address: 0},"
+         " y: {address: 1}}}}\n", "register_map.fields.y", "overlaps"),
+    ],
+)  # fmt: skip
+def test_instrument_errors_name_file_and_key(tmp_path, text, where, what):
+    p = _write(tmp_path, text)
+    with pytest.raises(InputError) as exc:
+        load_instruments(p)
+    msg = str(exc.value)
+    assert str(p) in msg and where in msg and what in msg
+
+
+def test_yaml_syntax_error_names_line(tmp_path):
+    p = _write(tmp_path, "instruments:\n  fg: {driver: fluxgate\n  x: 1\n")
+    with pytest.raises(InputError, match=r"line \d+"):
+        load_instruments(p)
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(InputError, match="file not found"):
+        load_instruments(tmp_path / "none.yaml")
+
+
+def test_station_errors(tmp_path):
+    p = _write(tmp_path, "code: ABC\nlatitude: 95\nlongitude: 0\n")
+    with pytest.raises(InputError, match=r"station.latitude: must be in -90.0..90.0"):
+        load_station(p)
+    p = _write(tmp_path, "code: ABC\nlatitude: 5\nlongitude: 0\npillars: {A: {}}\n"
+               "marks: {M: {pillar: Q, azimuth: 10}}\n")  # fmt: skip
+    with pytest.raises(InputError, match="'Q' is not one of the pillars"):
+        load_station(p)
+
+
+def test_register_map_from_file_and_errors(tmp_path):
+    p = _write(tmp_path, "fields:\n  h: {address: 3, type: int32, scale: 0.001}\n", "m.yaml")
+    m = load_register_map(str(p))
+    assert m.span() == (3, 2) and m.table == "input"
+    p2 = _write(tmp_path, "fields:\n  h: {address: 3, type: double}\n", "m2.yaml")
+    with pytest.raises(InputError, match="type: must be one of"):
+        load_register_map(str(p2))
+    with pytest.raises(InputError, match="not found"):
+        load_register_map("no_such_profile")
+
+
+def test_sim_config_override_and_errors(tmp_path):
+    p = _write(tmp_path, "fluxgate: {delta_arcmin: 10}\nfield: {disturbed: true}\n")
+    cfg = load_sim_config(p)
+    assert cfg["fluxgate"]["delta_arcmin"] == 10 and cfg["fluxgate"]["rate"] == 10.0
+    assert cfg["field"]["disturbed"] is True
+    with pytest.raises(InputError, match="fluxgate.wobble: unknown key"):
+        load_sim_config(_write(tmp_path, "fluxgate: {wobble: 1}\n"))
+    with pytest.raises(InputError, match="fluxgate.sign: must be 1 or -1"):
+        load_sim_config(_write(tmp_path, "fluxgate: {sign: 0}\n"))

@@ -1,0 +1,145 @@
+"""Framers and the serial transport on bytes: resynchronisation, garbage, split frames."""
+
+from __future__ import annotations
+
+from datetime import UTC, datetime
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from diflux.drivers.fluxgate import FluxgateDevice
+from diflux.drivers.lemi import LemiDevice
+from diflux.drivers.protocols import (
+    LINE_FORMATS,
+    VARIO_FRAME_LEN,
+    VARIO_SYNC,
+    decode_vario_frame,
+    encode_line,
+    encode_vario_frame,
+)
+from diflux.drivers.transport import LineFramer, SerialTransport, SyncFramer
+
+FAST = settings(max_examples=150, deadline=None)
+
+
+def _check(frame):
+    try:
+        decode_vario_frame(frame)
+    except ValueError as err:
+        return str(err)
+    return None
+
+
+def _frame(k):
+    t = datetime(2026, 1, 1, 0, 0, k, tzinfo=UTC)
+    return encode_vario_frame(t, [(k, k + 0.5, -k)] * 10)
+
+
+def test_line_framer_drops_first_partial_line_and_times_lines():
+    fr = LineFramer(b"\r\n", 40)
+    lines, garbage = fr.feed(1.0, b"3.45\r\n+00001.00\r")
+    assert lines == [] and garbage == []
+    lines, _ = fr.feed(2.0, b"\n+00002.00\r\n+0000")
+    assert lines == [(1.0, b"+00001.00\r\n"), (2.0, b"+00002.00\r\n")]
+    lines, _ = fr.feed(3.0, b"3.00\r\n")
+    assert lines == [(2.0, b"+00003.00\r\n")]  # first byte of that line came at t=2
+
+
+def test_line_framer_overlong_garbage_is_reported_then_resyncs():
+    fr = LineFramer(b"\r\n", 20)
+    fr.feed(0.0, b"x\r\n")
+    lines, garbage = fr.feed(1.0, b"A" * 100 + b"\r\n+00001.00\r\n")
+    assert garbage and lines == [(1.0, b"+00001.00\r\n")]
+
+
+def test_sync_framer_resyncs_after_garbage_and_broken_frame():
+    fr = SyncFramer(VARIO_SYNC, VARIO_FRAME_LEN, _check)
+    broken = bytearray(_frame(2))
+    broken[40] ^= 0xFF
+    data = b"\x01\xa5junk" + _frame(1) + bytes(broken) + b"\xa5" + _frame(3)
+    frames, garbage = fr.feed(5.0, data)
+    assert [decode_vario_frame(f).samples[0][0] for _, f in frames] == [1.0, 3.0]
+    assert any("checksum" in g for g in garbage)
+
+
+@FAST
+@given(
+    st.lists(st.binary(max_size=30), min_size=4, max_size=4),
+    st.lists(st.integers(1, 60), min_size=1, max_size=40),
+)
+def test_sync_framer_finds_every_good_frame_between_garbage(junk, cuts):
+    """Whatever garbage sits between frames and however the stream is chunked, every intact
+    frame comes out exactly once, in order."""
+    good = [_frame(k) for k in range(4)]
+    stream = b"".join(j + f for j, f in zip(junk, good, strict=True))
+    fr = SyncFramer(VARIO_SYNC, VARIO_FRAME_LEN, _check)
+    out, pos, i = [], 0, 0
+    while pos < len(stream):
+        n = cuts[i % len(cuts)]
+        frames, _ = fr.feed(float(pos), stream[pos : pos + n])
+        out += [f for _, f in frames]
+        pos += n
+        i += 1
+    # garbage may by chance contain a sync + valid frame only with negligible probability
+    assert out == good
+
+
+@FAST
+@given(st.binary(max_size=400), st.lists(st.integers(1, 50), min_size=1, max_size=10))
+def test_line_framer_fuzz_never_crashes_and_bounds_memory(data, cuts):
+    fr = LineFramer(b"\r\n", 30)
+    pos = i = 0
+    while pos < len(data):
+        n = cuts[i % len(cuts)]
+        lines, _ = fr.feed(0.0, data[pos : pos + n])
+        assert all(ln.endswith(b"\r\n") and len(ln) <= 32 + n for _, ln in lines)
+        pos += n
+        i += 1
+    assert len(fr._buf) <= 31
+
+
+def test_fluxgate_device_over_loop_transport():
+    """Byte exchange through pyserial's loop:// port: the device decodes what was written."""
+    times = iter(x * 0.1 for x in range(1000))
+    dev = FluxgateDevice(
+        "fg", "loop://", line_format=LINE_FORMATS["plain"], sign=-1.0, timeout=0.05,
+        clock=lambda: 1_700_000_000.0 + next(times), latency=0.02,
+    )  # fmt: skip
+    dev.open()
+    try:
+        fmt = LINE_FORMATS["plain"]
+        dev.transport.write(b"12.0\r\n" + encode_line(fmt, {"s": 5.0}) + b"\xff\xfe\r\n")
+        dev.transport.write(encode_line(fmt, {"s": -7.25}))
+        samples, rejected = [], []
+        for _ in range(5):
+            r = dev.read()
+            samples += r.samples
+            rejected += r.rejected
+        assert [s.values["s"] for s in samples] == [-5.0, 7.25]
+        assert len(rejected) == 1 and "non-ASCII" in rejected[0]
+        assert samples[0].units == {"s": "nT"} and samples[0].source == "fg"
+        assert samples[0].time.tzinfo is not None
+    finally:
+        dev.close()
+
+
+def test_lemi_device_sample_times_from_frame_arrival():
+    dev = LemiDevice("v", "loop://", orientation="xyz", latency=0.05, clock=lambda: 100.0)
+    t0 = datetime(2026, 1, 1, 0, 0, 0, tzinfo=UTC)
+    samples = dev.decode(1000.0, encode_vario_frame(t0, [(1, 2, 3)] * 10))
+    assert len(samples) == 10
+    assert samples[-1].t == pytest.approx(1000.0 - 0.05)
+    assert samples[0].t == pytest.approx(1000.0 - 0.05 - 0.9)
+    assert samples[0].values == {"x": 1.0, "y": 2.0, "z": 3.0}
+    assert samples[9].instrument_time == datetime(2026, 1, 1, 0, 0, 0, 900000, tzinfo=UTC)
+
+
+def test_transport_open_missing_port_is_connection_lost(tmp_path):
+    import pytest
+
+    from diflux.drivers.base import ConnectionLost
+
+    tr = SerialTransport(str(tmp_path / "nope"))
+    with pytest.raises(ConnectionLost, match="cannot open port"):
+        tr.open()
