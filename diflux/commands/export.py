@@ -1,0 +1,136 @@
+"""``diflux export``: write evaluated sessions as BLV, results CSV/JSON, or MagPy DI files."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+HELP = "export sessions as INTERMAGNET BLV, a results CSV/JSON table, or MagPy DI files"
+DESCRIPTION = """\
+Evaluate diflux session files and write what an observatory delivers or exchanges.
+
+FORMAT is one of
+  blv     IBFV 2.00 baseline file: observed base values by day of year (D in minutes of
+          arc), adopted base values for every day (linear between measured days, or
+          missing with --adopt none) and a Comments block.  Needs variometer data in the
+          sessions.  Sets of other years than --year are left out.
+  csv     one row of results per session (D, I, F, H, Z, collimation, offset, sigma_S,
+          base values, errors); a session that fails is a row with its error.
+  json    the full evaluation result of every session (a JSON list).
+  magpy   MagPy DI text files (only sessions that fit MagPy's 16/17-line layout); with
+          several sessions -o names a directory.
+
+Example:
+  diflux export blv 2018/*.session.json --station WIC -o wic2018.blv
+  diflux export csv a.session.json b.session.json -o results.csv
+"""
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("format", metavar="FORMAT", choices=["blv", "csv", "json", "magpy"],
+                   help="blv, csv, json or magpy")  # fmt: skip
+    p.add_argument("sessions", metavar="SESSION", nargs="+", help="session files (JSON/YAML)")
+    p.add_argument("-o", "--output", metavar="FILE", help="output file (default: stdout)")
+    p.add_argument("--station", metavar="CODE", help="IAGA code for BLV (default: the sessions')")
+    p.add_argument("--year", type=int, help="year of the BLV file (default: the first set's)")
+    p.add_argument("--adopt", choices=["linear", "none"], default="linear",
+                   help="adopted baseline in the BLV file (default: linear)")  # fmt: skip
+    p.add_argument("--keep-all", action="store_true", help="no outlier rejection")
+
+
+def _station_code(session_path: str) -> str:
+    from diflux.session import load_session  # noqa: PLC0415
+
+    st = load_session(session_path).station
+    return getattr(st, "code", None) or "XXX"
+
+
+def evaluate_many(paths: list[str], keep_all: bool = False):
+    """Yield ``(path, result dict or None, error message or None)`` for each session file."""
+    from diflux import evaluate  # noqa: PLC0415
+    from diflux.errors import DifluxError  # noqa: PLC0415
+
+    for p in paths:
+        try:
+            yield p, evaluate(p, keep_all=keep_all).as_dict(), None
+        except DifluxError as err:
+            yield p, None, str(err)
+
+
+def run(args: argparse.Namespace) -> int:
+    from diflux.errors import InputError  # noqa: PLC0415
+
+    out = Path(args.output) if args.output else None
+    failures = 0
+    if args.format == "magpy":
+        from diflux.formats.magpy_di import session_to_magpy  # noqa: PLC0415
+        from diflux.session import load_session  # noqa: PLC0415
+
+        texts = []
+        for p in args.sessions:
+            load_session(p)
+            import yaml  # noqa: PLC0415
+
+            raw = Path(p).read_text(encoding="utf-8")
+            mapping = yaml.safe_load(raw) if p.endswith((".yaml", ".yml")) else json.loads(raw)
+            try:
+                texts.append((p, session_to_magpy(mapping)))
+            except InputError as err:
+                raise InputError(err.reason, source=p) from None
+        if out is None:
+            sys.stdout.write("".join(t for _, t in texts))
+        elif len(texts) == 1 and not out.is_dir():
+            out.write_text(texts[0][1], encoding="utf-8")
+        else:
+            out.mkdir(parents=True, exist_ok=True)
+            for p, t in texts:
+                name = Path(p).name.split(".")[0] + ".txt"
+                (out / name).write_text(t, encoding="utf-8")
+        return 0
+
+    results = []
+    rows = []
+    from diflux.formats.results_csv import ResultsWriter, error_row, result_row  # noqa: PLC0415
+
+    for p, res, err in evaluate_many(args.sessions, args.keep_all):
+        if err is not None:
+            failures += 1
+            print(f"diflux export: {err}", file=sys.stderr)
+            rows.append(error_row(p, err))
+            continue
+        results.append((p, res))
+        rows.append(result_row(p, res))
+    if args.format == "blv":
+        from diflux.formats.blv import blv_from_results, format_blv  # noqa: PLC0415
+
+        if not results:
+            raise InputError("no session could be evaluated")
+        station = args.station or _station_code(results[0][0])
+        blv = blv_from_results([r for _, r in results], station, args.year, args.adopt)
+        other = len(results) - len(blv.observed)
+        if other:
+            print(f"diflux export: {other} set(s) not of {blv.year} or without base values left "
+                  "out of the BLV file", file=sys.stderr)  # fmt: skip
+        text = format_blv(blv)
+        if out is None:
+            sys.stdout.write(text.replace("\r\n", "\n"))
+        else:
+            out.write_bytes(text.encode("ascii", errors="replace"))
+    elif args.format == "csv":
+        with ResultsWriter(out if out else sys.stdout) as w:
+            for r in rows:
+                w.add(r)
+    else:
+        full = [{"source": p, **r} for p, r in results] + [
+            {"source": r["source"], "error": r["error"]} for r in rows if r["status"] == "error"
+        ]
+        text = json.dumps(full, indent=1) + "\n"
+        if out is None:
+            sys.stdout.write(text)
+        else:
+            out.write_text(text, encoding="utf-8")
+    if failures:
+        print(f"diflux export: {failures} of {len(args.sessions)} sessions failed", file=sys.stderr)
+    return 0 if not failures else 2

@@ -1,0 +1,126 @@
+"""Tables of evaluation results: CSV (one row per DI set, failures included) and JSON lines.
+
+Columns: ``source`` (file or set name), ``status`` (``converged``, ... or ``error``), the
+result of the evaluation contract (degrees, nT), the base values and the error message of a
+set that could not be evaluated.  The writer streams rows (constant memory for any archive).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+__all__ = ["COLUMNS", "result_row", "error_row", "ResultsWriter", "read_results_csv"]
+
+COLUMNS = [
+    "source", "set", "status", "reference_time", "D", "I", "F", "H", "Z",
+    "delta", "epsilon", "s_offset", "sigma_s", "std_D", "std_I", "std_delta", "std_epsilon",
+    "std_s_offset", "baseline_orientation", "baseline_1", "baseline_2", "baseline_3",
+    "std_baseline_1", "std_baseline_2", "std_baseline_3", "n_readings", "n_used", "iterations",
+    "warnings", "error",
+]  # fmt: skip
+#: baseline_1..3 are H, D (degrees), Z for HEZ variometers and X, Y, Z for XYZ ones.
+
+
+def _num(x: Any) -> Any:
+    if x is None:
+        return ""
+    if isinstance(x, float):
+        return "" if not math.isfinite(x) else repr(round(x, 10))
+    return x
+
+
+def result_row(source: str, result: Mapping, set_name: str = "") -> dict:
+    """A CSV row from ``EvaluationResult.as_dict()``."""
+    std = result.get("std") or {}
+    b = result.get("baseline") or {}
+    bstd = b.get("std") or {}
+    keys = ("X", "Y", "Z") if "X" in b else ("H", "D", "Z")
+    readings = result.get("readings") or []
+    row = {
+        "source": source,
+        "set": set_name,
+        "status": result.get("status", "converged" if result.get("converged") else "failed"),
+        "reference_time": result.get("reference_time", ""),
+        **{k: _num(result.get(k)) for k in ("D", "I", "F", "H", "Z", "delta", "epsilon",
+                                            "s_offset", "sigma_s", "iterations")},
+        **{f"std_{k}": _num(std.get(k)) for k in ("D", "I", "delta", "epsilon", "s_offset")},
+        "baseline_orientation": ("XYZ" if "X" in b else "HEZ") if b else "",
+        "n_readings": len(readings),
+        "n_used": sum(1 for r in readings if r.get("used", True)),
+        "warnings": " | ".join(str(w) for w in result.get("warnings") or []),
+        "error": "",
+    }  # fmt: skip
+    for i, k in enumerate(keys, start=1):
+        row[f"baseline_{i}"] = _num(b.get(k)) if b else ""
+        row[f"std_baseline_{i}"] = _num(bstd.get(k)) if b else ""
+    return row
+
+
+def error_row(source: str, message: str, set_name: str = "") -> dict:
+    """A CSV row for a set that could not be read or evaluated."""
+    row = dict.fromkeys(COLUMNS, "")
+    row.update(source=source, set=set_name, status="error", error=message)
+    return row
+
+
+class ResultsWriter:
+    """Stream result rows to a CSV file (``.csv``) or JSON lines (``.jsonl``/``.json``).
+
+    Usable as a context manager; :meth:`add` takes a row from :func:`result_row` or
+    :func:`error_row`; for JSON the full result mapping may be passed as ``full``.
+    """
+
+    def __init__(self, path: str | Path | io.TextIOBase):
+        self._own = not isinstance(path, io.TextIOBase)
+        self.path = path
+        self._fh = Path(path).open("w", newline="", encoding="utf-8") if self._own else path
+        name = str(path) if self._own else ""
+        self.json = name.endswith((".json", ".jsonl"))
+        self._csv = None if self.json else csv.DictWriter(self._fh, fieldnames=COLUMNS)
+        if self._csv:
+            self._csv.writeheader()
+        self.count = 0
+        self.errors = 0
+
+    def add(self, row: Mapping, full: Mapping | None = None) -> None:
+        self.count += 1
+        self.errors += row.get("status") == "error"
+        if self._csv is not None:
+            self._csv.writerow({k: row.get(k, "") for k in COLUMNS})
+        else:
+            rec = {"source": row.get("source"), "set": row.get("set"), "status": row.get("status")}
+            if full is not None:
+                rec["result"] = full
+            else:
+                rec.update({k: v for k, v in row.items() if v != ""})
+            self._fh.write(json.dumps(rec) + "\n")
+        self._fh.flush()
+
+    def close(self) -> None:
+        if self._own:
+            self._fh.close()
+
+    def __enter__(self) -> ResultsWriter:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def read_results_csv(path: str | Path) -> list[dict]:
+    """Read a results CSV back (values as text)."""
+    with Path(path).open(newline="", encoding="utf-8") as fh:
+        return list(csv.DictReader(fh))
+
+
+def write_rows(path: str | Path, rows: Iterable[Mapping]) -> None:
+    """Write all ``rows`` at once (see :class:`ResultsWriter`)."""
+    with ResultsWriter(path) as w:
+        for r in rows:
+            w.add(r)
