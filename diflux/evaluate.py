@@ -210,22 +210,12 @@ def evaluate(
 
     # field at the readings
     var = sess.variometer
-    times_text = [format_time(x) for x in sess.t] if var is not None else None
     vr = v0 = None
     if var is not None:
-        vr = interpolate_samples(
-            var.t,
-            var.comp,
-            sess.t,
-            var.max_gap,
-            f"{sess.source}: variometer",
-            sess.labels,
-            times_text,
-        )
-        v0 = interpolate_samples(
-            var.t, var.comp, np.array([sess.reference_time]), var.max_gap,
-            f"{sess.source}: variometer (reference time)",
-        )[0]  # fmt: skip
+        vr = interpolate_samples(var.t, var.comp, sess.t, var.max_gap, sess.source, labels=sess.labels)
+        v0 = interpolate_samples(var.t, var.comp, np.array([sess.reference_time]), var.max_gap, sess.source)[
+            0
+        ]
     scalar_v = None
     if sess.scalar_t is not None and var is not None:
         scalar_v = _scalar_variometer(sess, warnings)
@@ -295,7 +285,8 @@ def _scalar_variometer(sess: Session, warnings: list[str]) -> np.ndarray | None:
         return None
     sess.scalar_t = sess.scalar_t[inside]
     sess.scalar_f = sess.scalar_f[inside]
-    return interpolate_samples(var.t, var.comp, sess.scalar_t, var.max_gap, f"{sess.source}: variometer")
+    labels = [f"scalar sample {j}" for j in range(sess.scalar_t.size)]
+    return interpolate_samples(var.t, var.comp, sess.scalar_t, var.max_gap, sess.source, labels=labels)
 
 
 def _carry_f(

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from diflux.errors import InputError
+from diflux.session import format_time
 
 
 def interpolate_samples(
@@ -20,9 +21,9 @@ def interpolate_samples(
     values: np.ndarray,
     t: np.ndarray,
     max_gap: float | None = None,
-    source: str = "variometer",
+    source: str = "session",
+    what: str = "variometer",
     labels: list[str] | None = None,
-    times_text: list[str] | None = None,
 ) -> np.ndarray:
     """Linear interpolation of samples ``values`` (M, K) at ``t_s`` (M,) to times ``t`` (N,).
 
@@ -43,20 +44,25 @@ def interpolate_samples(
         exact = (j < t_s.size and abs(t_s[j] - ti) <= tol) or (j > 0 and abs(t_s[j - 1] - ti) <= tol)
         if exact:
             continue
-        name = f"reading {i}" + (f" ({labels[i]})" if labels and labels[i] else "")
-        when = f" at {times_text[i]}" if times_text else ""
+        if labels is None:
+            name = "reference time"
+        else:
+            name = f"reading {i}" + (f" ({labels[i]})" if labels[i] else "")
+        when = format_time(ti)
         if j == 0 or j == t_s.size:
             raise InputError(
-                f"{name}{when} lies outside the {source} data "
-                f"({t_s.size} samples); add data covering the whole measurement",
+                f"{when} lies outside the {what} data ({format_time(t_s[0])} .. "
+                f"{format_time(t_s[-1])}); add data covering the whole measurement",
                 source=source,
+                where=name,
             )
         gap = t_s[j] - t_s[j - 1]
         if gap > max_gap:
             raise InputError(
-                f"{name}{when} falls in a gap of {gap:.0f} s in the {source} data "
-                f"(longer than {max_gap:.0f} s)",
+                f"{when} falls in a gap of {gap:.0f} s in the {what} data "
+                f"({format_time(t_s[j - 1])} .. {format_time(t_s[j])}, longer than {max_gap:.0f} s)",
                 source=source,
+                where=name,
             )
     # exact hits: snap to the nearest sample; others interpolate
     out = np.empty((t.size, values.shape[1]))

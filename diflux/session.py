@@ -263,7 +263,7 @@ def parse_session(d: Mapping, src: str = "session") -> Session:
         raise _fail(src, "format", f"{fmt!r} is not supported (this is diflux reading {FORMAT!r})")
 
     unit = d.get("angle_unit", "deg")
-    if unit not in FULL_CIRCLE:
+    if not isinstance(unit, str) or unit not in FULL_CIRCLE:
         raise _fail(src, "angle_unit", f"{unit!r} is not one of deg, gon, dms")
 
     station = _station(d.get("station"), src)

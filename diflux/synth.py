@@ -164,11 +164,13 @@ def simulate_session(
     scalar: bool = True,
     with_variometer: bool = True,
     repeat: int = 1,
+    orientation: str = "HEZ",
 ) -> tuple[dict, Truth]:
     """A complete session mapping (diflux-session/1) with known truth.
 
     ``variation`` (nT) is the amplitude of smooth field changes during the set; the variometer
-    (HEZ, 1-s samples) and the scalar magnetometer see them, the readings are made with them.
+    (``orientation`` HEZ or XYZ, 1-s samples) and the scalar magnetometer see them, the readings are
+    made with them.  For XYZ the truth's (HB, DB, ZB) hold the base values (XB, YB, ZB) in nT.
     Returns ``(session_mapping, truth)``; the truth is at the reference time (first reading).
     """
     rng = np.random.default_rng(seed)
@@ -229,29 +231,27 @@ def simulate_session(
     }
     if with_variometer:
         Dv, Iv, Fv, Bv = field_at(t_var)
-        H = np.hypot(Bv[:, 0], Bv[:, 1])
-        db = np.radians(truth.DB)
-        h = H * np.cos(Dv - db) - truth.HB
-        e = H * np.sin(Dv - db)
-        z = Bv[:, 2] - truth.ZB
+        j0 = int(np.argmin(np.abs(t_var - t_read[0])))
+        if orientation == "HEZ":
+            H = np.hypot(Bv[:, 0], Bv[:, 1])
+            db = np.radians(truth.DB)
+            comps = {"h": H * np.cos(Dv - db) - truth.HB, "e": H * np.sin(Dv - db), "z": Bv[:, 2] - truth.ZB}
+            # base values consistent with the truth at the reference time
+            e0, h0 = comps["e"][j0], comps["h"][j0]
+            truth.HB = float(np.sqrt(H0**2 - e0**2) - h0)
+            truth.DB = float(np.degrees(D0 - np.arctan2(e0, truth.HB + h0)))
+        else:
+            truth.HB, truth.DB, truth.ZB = 20000.0, 1500.0, 43000.0
+            comps = {"x": Bv[:, 0] - truth.HB, "y": Bv[:, 1] - truth.DB, "z": Bv[:, 2] - truth.ZB}
+        truth.ZB = float(B0[2] - comps["z"][j0])
+        keys = list(comps)
         sess["variometer"] = {
-            "orientation": "HEZ",
+            "orientation": orientation,
             "samples": [
-                {
-                    "time": format_time(tt),
-                    "h": round(float(a), 3),
-                    "e": round(float(b), 3),
-                    "z": round(float(c), 3),
-                }
-                for tt, a, b, c in zip(t_var, h, e, z, strict=True)
+                {"time": format_time(tt), **{k: round(float(comps[k][j]), 3) for k in keys}}
+                for j, tt in enumerate(t_var)
             ],
         }
-        # base values consistent with the truth at the reference time
-        j0 = int(np.argmin(np.abs(t_var - t_read[0])))
-        e0, h0 = e[j0], h[j0]
-        truth.HB = float(np.sqrt(H0**2 - e0**2) - h0)
-        truth.DB = float(np.degrees(D0 - np.arctan2(e0, truth.HB + h0)))
-        truth.ZB = float(B0[2] - z[j0])
     if scalar:
         ts = t_read[::2]
         _, _, Fs, _ = field_at(ts)
