@@ -272,9 +272,7 @@ def _line_format(c: _Checker) -> LineFormat:
     raw = c.data.get("line_format", "plain")
     if isinstance(raw, str):
         if raw not in LINE_FORMATS:
-            raise c.err(
-                "line_format", f"unknown profile {raw!r} (built-in: {', '.join(LINE_FORMATS)})"
-            )
+            raise c.err("line_format", f"unknown profile {raw!r} (built-in: {', '.join(LINE_FORMATS)})")
         return LINE_FORMATS[raw]
     lc = c.sub("line_format")
     lc.unknown({"name", "template", "pattern", "terminator", "scale", "status_group", "ok_status"})
@@ -287,9 +285,7 @@ def _line_format(c: _Checker) -> LineFormat:
         raise lc.err("pattern", "needs a named group (?P<s>...) for the reading")
     term = lc.str("terminator", "\r\n").encode("ascii")
     scale = lc.data.get("scale", {})
-    if not isinstance(scale, Mapping) or not all(
-        isinstance(v, int | float) for v in scale.values()
-    ):
+    if not isinstance(scale, Mapping) or not all(isinstance(v, int | float) for v in scale.values()):
         raise lc.err("scale", "must map value names to numbers")
     status_group = lc.data.get("status_group")
     if status_group is not None and status_group not in rx.groupindex:
@@ -333,9 +329,7 @@ def load_register_map(ref: str, base: str | None = None) -> RegisterMap:
 def register_map_from_dict(data: Mapping, source: str, where: str) -> RegisterMap:
     """Validate a register map mapping (see ``config/modbus_variometer.yaml``)."""
     c = _Checker(data, source, where)
-    c.unknown(
-        {"name", "table", "word_order", "byte_order", "device_id", "fields", "time", "counter"}
-    )
+    c.unknown({"name", "table", "word_order", "byte_order", "device_id", "fields", "time", "counter"})
     fc = c.sub("fields")
     if not fc.data:
         raise fc.err(None, "must list at least one field")

@@ -305,9 +305,7 @@ class AcquisitionHub:
             s0, s1 = use
             w = (ts - s0.t) / (s1.t - s0.t) if s1.t > s0.t else 0.0
             values = {
-                k: s0.values[k] + w * (s1.values[k] - s0.values[k])
-                for k in s0.values
-                if k in s1.values
+                k: s0.values[k] + w * (s1.values[k] - s0.values[k]) for k in s0.values if k in s1.values
             }
         else:
             values = dict(use[0].values)

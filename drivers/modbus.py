@@ -109,8 +109,7 @@ class ModbusDevice(Device):
             code = getattr(resp, "exception_code", None)
             name = EXCEPTION_NAMES.get(code, "unknown")
             result.rejected.append(
-                f"Modbus exception {code} ({name}) reading {count} {self.map.table} registers "
-                f"from {start}"
+                f"Modbus exception {code} ({name}) reading {count} {self.map.table} registers from {start}"
             )
             return result
         try:

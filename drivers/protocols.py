@@ -407,9 +407,7 @@ def decode_registers(rmap: RegisterMap, regs: Sequence[int], start: int | None =
     for fld in rmap.fields:
         i = fld.address - start
         if i < 0 or i + fld.width > len(regs):
-            raise ProtocolError(
-                f"register {fld.address} ({fld.name}) not in the {len(regs)} registers read"
-            )
+            raise ProtocolError(f"register {fld.address} ({fld.name}) not in the {len(regs)} registers read")
         words = regs[i : i + fld.width]
         if any(not 0 <= int(w) <= 0xFFFF for w in words):
             raise ProtocolError(f"register {fld.address} ({fld.name}) is not a 16-bit word")

@@ -14,9 +14,9 @@ from diflux.drivers.transport import LineFramer, SerialTransport, SyncFramer
 class StreamDevice(Device):
     """Base of the serial devices: reads chunks, frames them, decodes each frame to samples.
 
-    Subclasses set ``self.framer`` and implement :meth:`decode` (one frame -> samples).  Garbage
-    before the first good frame after (re)opening is the normal resynchronisation and not counted
-    as rejected.
+    Subclasses set ``self.framer`` and implement :meth:`decode` (one frame -> samples).  Bytes
+    skipped before the first good frame after (re)opening are the normal resynchronisation and
+    not counted as rejected; complete frames that do not decode always are.
     """
 
     framer: LineFramer | SyncFramer
@@ -64,8 +64,7 @@ class StreamDevice(Device):
                 result.samples.extend(self.decode(t0, frame))
                 self._got_frame = True
             except ProtocolError as err:
-                if self._got_frame:
-                    result.rejected.append(str(err))
+                result.rejected.append(str(err))
         return result
 
     @abstractmethod

@@ -120,16 +120,11 @@ class FieldModel:
         w = 2 * np.pi * local_h / 24.0
         out = []
         for k in range(3):
-            sq = sum(
-                self._sq[k, n] * np.cos((n + 1) * (w - np.pi) + self._sq_phase[k, n])
-                for n in range(3)
-            )
+            sq = sum(self._sq[k, n] * np.cos((n + 1) * (w - np.pi) + self._sq_phase[k, n]) for n in range(3))
             v = self.daily_amplitude * sq
             v = v + np.sum(self._q_amp[k] * np.sin(self._q_omega[k] * tt + self._q_phase[k]), -1)
             if self.disturbed:
-                v = v + np.sum(
-                    self._d_amp[k] * np.sin(self._d_omega[k] * tt + self._d_phase[k]), -1
-                )
+                v = v + np.sum(self._d_amp[k] * np.sin(self._d_omega[k] * tt + self._d_phase[k]), -1)
             out.append(v)
         return np.stack(out)
 

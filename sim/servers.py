@@ -213,9 +213,7 @@ class ModbusServer:
         from pymodbus.simulator import DataType, SimData, SimDevice
 
         def block():
-            return [
-                SimData(self.start_address, count=self.count, values=0, datatype=DataType.UINT16)
-            ]
+            return [SimData(self.start_address, count=self.count, values=0, datatype=DataType.UINT16)]
 
         dummy = [SimData(0, count=1, values=0, datatype=DataType.UINT16)]
         bits = [SimData(0, values=False, datatype=DataType.BITS)]

@@ -248,9 +248,7 @@ class SimulatedSetup:
         try:
             for name, (source, rate) in sources.items():
                 link = os.path.join(self.sim_dir, name)
-                self.servers[name] = PtyServer(
-                    name, link, source, rate, faults=self.faults[name]
-                ).start()
+                self.servers[name] = PtyServer(name, link, source, rate, faults=self.faults[name]).start()
             regs = ModbusRegisters(
                 self.variometers["modbus_variometer"], self.register_map, cfg["modbus"]["rate"]
             )

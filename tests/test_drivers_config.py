@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import pytest
-
 from diflux.drivers.config import (
     bundled,
     default_sim_dir,
@@ -11,8 +10,9 @@ from diflux.drivers.config import (
     load_register_map,
     load_station,
 )
-from diflux.errors import InputError
 from diflux.sim.setup import load_sim_config
+
+from diflux.errors import InputError
 
 
 def test_bundled_profiles_load():

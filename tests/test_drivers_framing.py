@@ -5,9 +5,6 @@ from __future__ import annotations
 from datetime import UTC, datetime
 
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
-
 from diflux.drivers.fluxgate import FluxgateDevice
 from diflux.drivers.lemi import LemiDevice
 from diflux.drivers.protocols import (
@@ -19,6 +16,8 @@ from diflux.drivers.protocols import (
     encode_vario_frame,
 )
 from diflux.drivers.transport import LineFramer, SerialTransport, SyncFramer
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 FAST = settings(max_examples=150, deadline=None)
 
@@ -137,7 +136,6 @@ def test_lemi_device_sample_times_from_frame_arrival():
 
 def test_transport_open_missing_port_is_connection_lost(tmp_path):
     import pytest
-
     from diflux.drivers.base import ConnectionLost
 
     tr = SerialTransport(str(tmp_path / "nope"))

@@ -7,9 +7,6 @@ import struct
 from datetime import UTC, datetime, timedelta
 
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
-
 from diflux.drivers.protocols import (
     LINE_FORMATS,
     VARIO_FRAME_LEN,
@@ -27,6 +24,8 @@ from diflux.drivers.protocols import (
     encode_registers,
     encode_vario_frame,
 )
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 FAST = settings(max_examples=200, deadline=None)
 
