@@ -134,17 +134,20 @@ def _solved_angles(
     exp = expected or r0.expected
     if exp is None or not (r0.ok and r1.ok):
         return None
+    s0, s1 = float(r0.solve.sigma_s), float(r1.solve.sigma_s)
+    if not (math.isfinite(s0) and math.isfinite(s1)) or s1 > 1.1 * s0 + 0.5:
+        return None  # the swapped faces fit worse: the data decide, not the expected field
     return _angle(r0.D, r0.I, *exp), _angle(r1.D, r1.I, *exp), exp
 
 
 def mark_face_swapped(
-    session: dict, expected: tuple[float, float] | None, tolerance_deg: float = 20.0
+    session: dict, expected: tuple[float, float] | None, tolerance_deg: float = 1.0
 ) -> tuple[bool, str | None]:
     """Decide with the expected field whether the mark faces of ``session`` must be swapped.
 
     Both face assignments fit the readings equally well (the field turns by 180 deg about the
-    vertical); the one whose solution lies nearer the expected field wins, and only when the
-    file's own assignment is more than ``tolerance_deg`` away.  The solutions come from the
+    vertical, at I = 81 deg only 18 deg away); the one whose solution lies nearer the expected
+    field wins when it is nearer by more than ``tolerance_deg``.  The solutions come from the
     evaluation core; where it cannot run, the plane fit through the mark-referenced pointing
     vectors is used.  ``expected`` (D, I in degrees) may be None: the core then uses IGRF at the
     session's station.  Returns ``(swap, message)``; the message is for a warning.
@@ -160,7 +163,7 @@ def mark_face_swapped(
         if a_kept is None or a_swap is None:
             return False, None
         exp = expected
-    if a_kept > tolerance_deg and a_swap < a_kept:
+    if a_swap + tolerance_deg < a_kept:
         return True, (
             f"mark faces swapped: with the file's convention the field would lie {a_kept:.0f} deg "
             f"from the expected field (D {exp[0]:.1f}, I {exp[1]:.1f}), swapped {a_swap:.1f} deg"

@@ -178,3 +178,20 @@ def missing_to_nan(a: np.ndarray) -> np.ndarray:
     """Replace the 99999/88888 markers (and anything above 88887) by NaN, in place; returns a."""
     a[np.abs(a) >= MISSING_THRESHOLD] = np.nan
     return a
+
+
+def series_from_session(block: dict, kind: str = "vector", station: str = "") -> FieldSeries:
+    """A :class:`FieldSeries` from a session's ``variometer`` (``kind="vector"``) or ``scalar``
+    block: elements ``H, E, Z`` / ``X, Y, Z`` or ``F``."""
+    samples = block.get("samples") or []
+    times = np.array([parse_time(s["time"]) for s in samples], dtype="datetime64[ms]")
+    if kind == "scalar":
+        names = {"f": "F"}
+    elif str(block.get("orientation", "HEZ")).upper() == "XYZ":
+        names = {"x": "X", "y": "Y", "z": "Z"}
+    else:
+        names = {"h": "H", "e": "E", "z": "Z"}
+    values = {
+        el: np.array([float(s.get(k, np.nan)) for s in samples], dtype=np.float64) for k, el in names.items()
+    }
+    return FieldSeries(times=times, values=values, station=station)

@@ -1,0 +1,108 @@
+"""USGS web-absolutes JSON: built from the real DED set, imported, evaluated like the original."""
+
+from __future__ import annotations
+
+import copy
+import json
+from pathlib import Path
+
+import pytest
+
+from diflux import evaluate
+from diflux.errors import InputError
+from diflux.formats.usgs_json import parse_usgs_json
+
+USGS = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "usgs"
+DED = USGS / "DED-20140952243.session.json"
+
+
+def _need(p: Path) -> Path:
+    if not p.exists():
+        pytest.skip(f"reference data {p} not present (../shared/data beside the repository)")
+    return p
+
+
+def _web_json(session: dict, residuals: bool = True, mark_up_is_left: bool = True) -> str:
+    """The DED session written the way the web-absolutes service delivers it."""
+    var = {s["time"]: s for s in session["variometer"]["samples"]}
+    sca = {s["time"]: s["f"] for s in session["scalar"]["samples"]}
+    ms = []
+    for i, m in enumerate(session["mark"]["readings"]):
+        up = (m["v"] < 180) == mark_up_is_left
+        ms.append({"type": ("First" if i < 4 else "Second") + ("MarkUp" if up else "MarkDown"),
+                   "angle": m["hz"], "time": None, "h": None, "e": None, "z": None, "f": None})  # fmt: skip
+    meridian = None
+    for r in session["readings"]:
+        typ = r["label"].replace("Scale", "")
+        angle = r["hz"] if typ in ("WestDown", "EastDown", "WestUp", "EastUp") else r["v"]
+        if typ in ("NorthUp", "SouthDown"):
+            meridian = r["hz"]
+        v = var[r["time"]]
+        m = {"type": typ, "angle": angle, "time": r["time"], "h": v["h"], "e": v["e"],
+             "z": v["z"], "f": sca.get(r["time"])}  # fmt: skip
+        if residuals:
+            m["residual"] = r["s"]
+        ms.append(m)
+    ms.append({"type": "Meridian", "angle": meridian, "time": None})
+    doc = {"data": [{"time": "2014-04-05T22:43:15Z", "observatory": "DED", "reviewed": False,
+                     "mark": {"name": "AZ", "azimuth": session["mark"]["azimuth"]},
+                     "pier": {"name": "MainPCDCP", "correction": 0.0},
+                     "observer": "someone", "theodolite": {"serial": "T1"},
+                     "electronics": {"serial": "E1"},
+                     "readings": [{"D": {"absolute": 19.38, "baseline": 21.09},
+                                   "measurements": ms}]}]}  # fmt: skip
+    return json.dumps(doc)
+
+
+def test_import_reproduces_the_session_evaluation():
+    ded = json.loads(_need(DED).read_text())
+    [(s, warnings)] = parse_usgs_json(_web_json(ded), "ded.json")
+    assert s["station"] == "DED" and len(s["readings"]) == 17
+    assert s["mark"]["readings"] == ded["mark"]["readings"]
+    assert [r["hz"] for r in s["readings"]] == pytest.approx([r["hz"] for r in ded["readings"]])
+    assert [r["v"] for r in s["readings"]] == pytest.approx([r["v"] for r in ded["readings"]])
+    a, b = evaluate(s).as_dict(), evaluate(ded).as_dict()
+    for k in ("D", "I", "F", "sigma_s"):
+        assert a[k] == pytest.approx(b[k], rel=1e-9, abs=1e-9)
+    for k in ("H", "D", "Z"):
+        assert a["baseline"][k] == pytest.approx(b["baseline"][k], abs=1e-6)
+    assert s["meta"]["usgs_absolutes"]["D"]["absolute"] == 19.38
+    assert not any("swapped" in w for w in warnings)
+
+
+def test_mark_labels_the_other_way_round_are_swapped_with_a_warning():
+    ded = json.loads(_need(DED).read_text())
+    [(s, warnings)] = parse_usgs_json(_web_json(ded, mark_up_is_left=False), "ded.json")
+    assert any("mark faces swapped" in w for w in warnings)
+    assert s["mark"]["readings"] == ded["mark"]["readings"]
+
+
+def test_null_method_warns_about_the_sense():
+    ded = json.loads(_need(DED).read_text())
+    [(s, warnings)] = parse_usgs_json(_web_json(ded, residuals=False), "ded.json")
+    assert all(r["s"] == 0.0 for r in s["readings"])
+    assert any("null-method" in w for w in warnings)
+
+
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (lambda d: d.pop("data"), "no 'data'"),
+        (lambda d: d["data"][0]["mark"].pop("azimuth"), "azimuth"),
+        (lambda d: d["data"][0]["readings"][0]["measurements"][8].update(angle="x"), "angle"),
+        (lambda d: d["data"][0]["readings"][0]["measurements"][8].update(time="soon"), "time"),
+        (lambda d: d["data"][0]["readings"][0]["measurements"].pop(), "Meridian"),
+    ],
+)
+def test_bad_input_names_the_measurement(edit, message):
+    doc = json.loads(_web_json(json.loads(_need(DED).read_text())))
+    d = copy.deepcopy(doc)
+    edit(d)
+    with pytest.raises(InputError) as err:
+        parse_usgs_json(json.dumps(d), "bad.json")
+    assert str(err.value).startswith("bad.json") and message in str(err.value)
+
+
+def test_not_json():
+    with pytest.raises(InputError, match="line 1"):
+        parse_usgs_json("{oops", "x.json")

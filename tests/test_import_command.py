@@ -1,0 +1,77 @@
+"""diflux import: MagPy + IAGA-2002 (plain, zip, ImagCDF) to a session, through the CLI."""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from diflux.cli import main
+from diflux.commands.import_ import import_file
+from diflux.formats.iaga2002 import read_iaga2002
+from diflux.formats.imagcdf import write_imagcdf
+from diflux.session import load_session
+
+MAGPY = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "magpy"
+
+
+def _need(p: Path) -> Path:
+    if not p.exists():
+        pytest.skip(f"reference data {p} not present (../shared/data beside the repository)")
+    return p
+
+
+def test_cli_magpy_with_zipped_iaga(tmp_path: Path, capsys):
+    sec = _need(MAGPY / "example5-0640-0820.sec")
+    z = tmp_path / "wic.sec.zip"
+    with zipfile.ZipFile(z, "w") as zf:
+        zf.write(sec, "wic20180829vsec.sec")
+    out = tmp_path / "6a.session.yaml"
+    rc = main(["import", "magpy", str(MAGPY / "example6a.txt"), "--variometer", str(z),
+               "-o", str(out)])  # fmt: skip
+    assert rc == 0
+    err = capsys.readouterr().err
+    assert "meridian: true" in err and "warning" in err
+    sess = load_session(out)
+    assert sess.n == 17 and sess.meridian.sum() == 9
+
+
+def test_auto_detection_and_stdout(capsys):
+    rc = main(["import", "auto", str(_need(MAGPY / "example6b.txt")), "--variometer",
+               str(MAGPY / "example5-0640-0820.sec")])  # fmt: skip
+    assert rc == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["format"] == "diflux-session/1" and s["readings"][0]["time"] == "2018-08-29T07:16:00Z"
+
+
+def test_imagcdf_variometer_and_separate_scalar(tmp_path: Path):
+    wic = read_iaga2002(_need(MAGPY / "example5-0640-0820.sec"))
+    vec = wic.window(wic.times[0], wic.times[-1])
+    vec.values = {k: wic.values[k] for k in "HEZ"}
+    sca = wic.window(wic.times[0], wic.times[-1])
+    sca.values = {"F": wic.values["F"]}
+    cdf = tmp_path / "wic.cdf"
+    write_imagcdf(cdf, vec, sca)
+    [(s_cdf, w)] = import_file("magpy", MAGPY / "example6a.txt", variometer=cdf, scalar=cdf)
+    [(s_iaga, _)] = import_file("magpy", MAGPY / "example6a.txt",
+                                variometer=MAGPY / "example5-0640-0820.sec")  # fmt: skip
+    assert s_cdf["variometer"] == s_iaga["variometer"]
+    assert s_cdf["scalar"] == s_iaga["scalar"]
+    assert not any("F column" in x for x in w)
+
+
+def test_errors_are_one_line(tmp_path: Path, capsys):
+    bad = tmp_path / "bad.txt"
+    bad.write_text("hello\n")
+    assert main(["import", "auto", str(bad)]) == 2
+    assert "not a known DI format" in capsys.readouterr().err
+    assert main(["import", "magpy", str(tmp_path / "none.txt")]) == 2
+    assert "no such file" in capsys.readouterr().err
+    broken = tmp_path / "broken.sec"
+    broken.write_text(" Format IAGA-2002 |\nDATE TIME DOY XXXH XXXE XXXZ XXXF |\n2018-08-29 oops\n")
+    assert main(["import", "magpy", str(_need(MAGPY / "example6a.txt")),
+                 "--variometer", str(broken)]) == 2  # fmt: skip
+    err = capsys.readouterr().err
+    assert "broken.sec: line 3" in err and "Traceback" not in err
