@@ -145,12 +145,13 @@ class _Rows:
         model = cFcI * (sx * cd + delta * sd) - cF * sI * cx + s_off
         if not jac:
             return model
-        J = np.empty((self.k, N_PARAMS))
-        J[:, 0] = cFcI * (delta * cd - sx * sd) * (1.0 - self.mer)
-        J[:, 1] = -cF * (cI * cx + sI * (sx * cd + delta * sd))
-        J[:, 2] = cFcI * sd
-        J[:, 3] = cF * sI * sx + cFcI * cx * cd
-        J[:, 4] = 1.0
+        Jt = np.empty((N_PARAMS, self.k))  # filled by rows, returned transposed (a view)
+        Jt[0] = cFcI * (delta * cd - sx * sd) * (1.0 - self.mer)
+        Jt[1] = -cF * (cI * cx + sI * (sx * cd + delta * sd))
+        Jt[2] = cFcI * sd
+        Jt[3] = cF * sI * sx + cFcI * cx * cd
+        Jt[4] = 1.0
+        J = Jt.T
         return model, J
 
     def rows(self, p: np.ndarray, weights: list[tuple[int, float, float]], jac: bool = True):
@@ -162,14 +163,21 @@ class _Rows:
             m = self.model(p, False)
         r = self.s - m
         if weights:
-            ra = np.array([-w * (p[j] - val) for j, val, w in weights])
+            ra, Ja = apriori_rows(p, weights)
             r = np.concatenate([r, ra])
             if jac:
-                Ja = np.zeros((len(weights), N_PARAMS))
-                for k, (j, _, w) in enumerate(weights):
-                    Ja[k, j] = w
                 J = np.vstack([J, Ja])
         return (r, J) if jac else r
+
+
+def apriori_rows(p: np.ndarray, weights: list[tuple[int, float, float]]) -> tuple[np.ndarray, np.ndarray]:
+    """Residuals (a,) and Jacobian (a, 5) of the weighted a-priori rows (seed eq. 7):
+    ``w (p_j - value)`` with ``w = sigma_S / sigma_apriori``."""
+    ra = np.array([-w * (p[j] - val) for j, val, w in weights])
+    Ja = np.zeros((len(weights), N_PARAMS))
+    for k, (j, _, w) in enumerate(weights):
+        Ja[k, j] = w
+    return ra, Ja
 
 
 @dataclass
@@ -268,6 +276,8 @@ def levenberg_marquardt(
         utr = U.T @ r
         while True:
             dp = (Vt.T @ (sv / (sv * sv + lam) * utr)) / scale
+            if lam < 1e-6 and _small_step(dp):  # a Gauss-Newton step this small: converged
+                return p + dp, cost, it, True
             p_new = p + dp
             r_new = sub.rows(p_new, weights, jac=False)
             cost_new = float(r_new @ r_new)
@@ -286,7 +296,7 @@ def levenberg_marquardt(
 
 
 def _small_step(dp: np.ndarray) -> bool:
-    return bool(np.all(np.abs(dp[:4]) < 1e-11) and abs(dp[4]) < 1e-7)
+    return bool(np.all(np.abs(dp[:4]) < 1e-10) and abs(dp[4]) < 1e-6)
 
 
 def linear_stage(
@@ -296,8 +306,10 @@ def linear_stage(
     parameters and their cost.  The guess's direction is kept when the linear step moved it
     implausibly far (it is a local model only)."""
     r, J = sub.rows(p0, weights)
-    dp = np.linalg.lstsq(J, r, rcond=None)[0]
+    dp, ssr = np.linalg.lstsq(J, r, rcond=None)[:2]
     p = p0 + dp
+    if ssr.size and abs(dp[0]) <= 0.2 and abs(dp[1]) <= 0.2:
+        return p, float(ssr[0])  # the linear model's cost
     if np.any(np.abs(dp[:2]) > 0.2) or not np.all(np.isfinite(dp)):
         p[:2] = p0[:2]
     rr = sub.rows(p, weights, jac=False)
@@ -365,7 +377,9 @@ def _apriori_weights(problem: Problem, sigma_s: float) -> list[tuple[int, float,
     return [(j, val, sigma_s / sig) for j, val, sig in problem.apriori.rows()]
 
 
-def _fit(problem: Problem, p0: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, float, int, bool, float]:
+def _fit(
+    problem: Problem, p0: np.ndarray, idx: np.ndarray, max_iter: int = 60
+) -> tuple[np.ndarray, float, int, bool, float]:
     """Fit with a-priori weights iterated to the data's own sigma_S.  Returns
     (p, cost of readings, iterations, converged, sigma_s used for the weights)."""
     sub = problem.subset(idx)
@@ -374,7 +388,7 @@ def _fit(problem: Problem, p0: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray,
     p = p0
     for _ in range(4 if sub.ap else 1):
         w = _apriori_weights(problem, sig)
-        p, cost, it, conv = levenberg_marquardt(sub, p, w)
+        p, cost, it, conv = levenberg_marquardt(sub, p, w, max_iter)
         total_it += it
         if not sub.ap:
             break
@@ -418,6 +432,24 @@ def _start_points(problem: Problem, idx: np.ndarray) -> list[np.ndarray]:
     return starts
 
 
+def _fit_with_escape(
+    problem: Problem, start: np.ndarray, idx: np.ndarray
+) -> tuple[float, np.ndarray, bool, int]:
+    """Fit from ``start``; when the fit is poor (rms above 20 nT), also from collimation offset by
+    +-10' and keep the best, to escape a wrong local minimum.  Returns (cost, p, converged, its)."""
+    p, cost, it, conv, _ = _fit(problem, start, idx)
+    k = len(idx)
+    if k > N_PARAMS and np.sqrt(cost / (k - N_PARAMS)) > 20.0:
+        for de in (-0.003, 0.003):
+            alt = start.copy()
+            alt[3] += de
+            pa, ca, ita, conva, _ = _fit(problem, alt, idx)
+            it += ita
+            if ca < cost:
+                p, cost, conv = pa, ca, conva
+    return cost, p, conv, it
+
+
 def fit_direction(
     problem: Problem,
     idx: np.ndarray,
@@ -439,27 +471,32 @@ def fit_direction(
     lin = sorted((linear_stage(sub, st, w)[::-1] for st in _start_points(problem, idx)), key=lambda x: x[0])
     k = len(idx)
     dof = max(k + len(sub.ap) - N_PARAMS, 1)
+    gap = (lin[1][0] - lin[0][0]) / max(lin[0][0] / dof, 0.05**2)
+    if expected_b is not None and gap < 5.0:
+        # the senses fit alike already at the linear stage: the expected field decides
+        start = max((st for _, st in lin), key=lambda st: field_unit_vector(st[0], st[1]) @ expected_b)
+        _, p, conv, it = _fit_with_escape(problem, start, idx)
+        warnings.append("the readings do not fix the sense of the field: taken from the expected field")
+        return p, it, conv, warnings, "expected field"
     fits = []
     total_it = 0
     for n_try, (lin_cost, start) in enumerate(lin):
         if n_try == 1:
-            # the other sense only when its linear stage does not already rule it out
+            # the other sense: ruled out by its linear stage, or after two Gauss-Newton steps
+            # (quadratic convergence from the linear stage) when it is still far worse
             sigma2 = max(fits[0][0] / dof, 0.05**2)
             if lin_cost - fits[0][0] > 100.0 * sigma2 * max(1.0, np.sqrt(dof)):
                 fits.append((lin_cost, start, False))
                 break
-        p, cost, it, conv, _ = _fit(problem, start, idx)
+            pb, cb, itb, convb, _ = _fit(problem, start, idx, max_iter=2)
+            total_it += itb
+            if cb - fits[0][0] > 100.0 * sigma2:
+                fits.append((cb, pb, convb))
+                break
+            start = pb
+        cost, p, conv, it = _fit_with_escape(problem, start, idx)
         total_it += it
         fits.append((cost, p, conv))
-        # escape from a wrong minimum: restart from offset collimation when the fit is poor
-        if k > N_PARAMS and np.sqrt(cost / (k - N_PARAMS)) > 20.0:
-            for de in (-0.003, 0.003):
-                alt = start.copy()
-                alt[3] += de
-                pa, ca, ita, conva, _ = _fit(problem, alt, idx)
-                total_it += ita
-                if ca < fits[-1][0]:
-                    fits[-1] = (ca, pa, conva)
     fits.sort(key=lambda f: f[0])
     (ca, pa, conva), (cb, pb, _) = fits
     sigma2 = max(ca / dof, 0.05**2)
@@ -598,14 +635,18 @@ def _evaluate(problem: Problem, p: np.ndarray, idx: np.ndarray):
     n_ap = len(problem.apriori.rows())
     k = len(idx)
     # a-priori weights from the data's own sigma_S
-    r_all = problem.s - problem.subset(np.arange(problem.n)).model(p)
+    m_all, J_all = problem.subset(np.arange(problem.n)).model(p, jac=True)
+    r_all = problem.s - m_all
     r_used = r_all[idx]
     sig = NOMINAL_SIGMA_S
     if n_ap:
         dof0 = k + n_ap - N_PARAMS
         sig = float(np.sqrt(max(r_used @ r_used, 1e-12) / dof0)) if dof0 > 0 else NOMINAL_SIGMA_S
     w = _apriori_weights(problem, sig)
-    rr, JJ = problem.subset(idx).rows(p, w)
+    rr, JJ = r_used, J_all[idx]
+    if w:
+        ra, Ja = apriori_rows(p, w)
+        rr, JJ = np.concatenate([rr, ra]), np.vstack([JJ, Ja])
     st = _statistics(JJ, rr, k)
     t_used = studentized(r_used, st.leverage, float(rr @ rr), st.dof)
     return st, r_all, t_used, w
