@@ -1,0 +1,261 @@
+"""Blunder diagnosis: which known recording error makes an inconsistent DI set consistent?
+
+When sigma_S is far above the level of a good set (about 2 nT, seed 4.1.1), the set is
+re-evaluated with each of the classic recording blunders undone, one hypothesis at a time:
+
+* ``block_hz_180``    a block of horizontal readings 180 deg off (a computed meridian written
+                      for the wrong face); blocks are readings sharing one horizontal reading,
+                      the inclined readings, the horizontal ones
+* ``gon_degree_slip`` a reading or a block written in the other unit (gon <-> degrees)
+* ``face_swapped``    a reading or a block whose vertical circle belongs to the other face
+                      (v -> 360 - v; 400 - v in gon)
+* ``s_sign_flipped``  a flipped sign of S in one reading, or of the sensor (sensor_sign)
+* ``mark_face_swapped`` the mark's faces the other way round (decided by the expected field:
+                      it fits the readings exactly as well)
+* ``misread_10min`` / ``misread_1deg`` one circle reading off by 10' or 1 deg (either way)
+
+Nothing is ever applied: :func:`diagnose` returns the candidates that lower sigma_S clearly,
+best first, each with the corrected evaluation, and the caller reports them.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import numpy as np
+
+__all__ = ["diagnose", "needs_diagnosis", "EXPECTED_SIGMA_NT"]
+
+#: sigma_S of a good set at a quiet time on a clean pillar (nT), seed 4.1.1.
+EXPECTED_SIGMA_NT = 2.0
+
+_UNIT = {"deg": (360.0, 1.0), "gon": (400.0, 0.9), "dms": (360.0, 1.0)}
+_KEEP = ("D", "I", "F", "H", "Z", "delta", "epsilon", "s_offset", "sigma_s", "std", "baseline",
+         "converged", "status", "warnings")  # fmt: skip
+
+
+def needs_diagnosis(result: Any, expected_sigma: float = EXPECTED_SIGMA_NT, factor: float = 3.0) -> bool:
+    """True when sigma_S (of an EvaluationResult or its dict) exceeds factor x expected."""
+    d = result.as_dict() if hasattr(result, "as_dict") else result
+    s = d.get("sigma_s")
+    return s is None or not math.isfinite(s) or s > factor * expected_sigma
+
+
+def _as_dict(result: Any) -> dict:
+    return result.as_dict() if hasattr(result, "as_dict") else dict(result)
+
+
+def _load_mapping(session: Mapping | str) -> dict:
+    if isinstance(session, Mapping):
+        return copy.deepcopy(dict(session))
+    from pathlib import Path  # noqa: PLC0415
+
+    import yaml  # noqa: PLC0415
+
+    return yaml.safe_load(Path(session).read_text(encoding="utf-8"))
+
+
+def _is_num(x: Any) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool)
+
+
+def _runs(readings: list[dict]) -> list[tuple[float, list[int]]]:
+    """Runs of consecutive readings sharing one horizontal reading (at least two)."""
+    runs: list[tuple[float, list[int]]] = []
+    for i, r in enumerate(readings):
+        if not _is_num(r.get("hz")):
+            continue
+        hz = round(float(r["hz"]), 6)
+        if runs and runs[-1][0] == hz and runs[-1][1][-1] == i - 1:
+            runs[-1][1].append(i)
+        else:
+            runs.append((hz, [i]))
+    return [(hz, idx) for hz, idx in runs if len(idx) >= 2]
+
+
+def _sub_blocks(readings: list[dict], max_run: int = 12) -> list[tuple[str, list[int]]]:
+    """Contiguous blocks (>= 2 readings) inside runs of one horizontal reading.
+
+    A meridian written for the wrong face puts a block at the same circle reading as its
+    neighbours, so every contiguous part of a run is a candidate.
+    """
+    out = []
+    for hz, idx in _runs(readings):
+        n = min(len(idx), max_run)
+        for a in range(n):
+            for b in range(a + 2, n + 1):
+                out.append((f"readings {idx[a]}-{idx[b - 1]} at horizontal {hz:g}", idx[a:b]))
+    return out
+
+
+def _groups(readings: list[dict], full: float) -> list[tuple[str, list[int]]]:
+    """Blocks of readings: same horizontal reading (>= 2), inclined ones, horizontal ones."""
+    out: list[tuple[str, list[int]]] = []
+    by_hz: dict[float, list[int]] = {}
+    for i, r in enumerate(readings):
+        if _is_num(r.get("hz")):
+            by_hz.setdefault(round(float(r["hz"]), 6), []).append(i)
+    for hz, idx in by_hz.items():
+        if len(idx) >= 2:
+            out.append((f"horizontal reading {hz:g}", idx))
+    q = full / 4.0
+    incl, horiz = [], []
+    for i, r in enumerate(readings):
+        if not _is_num(r.get("v")):
+            continue
+        v = float(r["v"]) % full
+        (horiz if min(abs(v - q), abs(v - 3 * q)) < full / 72.0 else incl).append(i)
+    for name, idx in (("inclined readings", incl), ("horizontal readings", horiz)):
+        if len(idx) >= 2 and all(sorted(idx) != sorted(g) for _, g in out):
+            out.append((name, idx))
+    return out
+
+
+def _candidates(m: dict, worst: list[int]):
+    """Yield (kind, indices, description, modified mapping) hypotheses."""
+    unit = m.get("angle_unit", "deg")
+    full, to_deg = _UNIT.get(unit, (360.0, 1.0))
+    half = full / 2.0
+    rd = m["readings"]
+    gon = unit == "gon"
+    slip = (lambda x: x / 0.9) if gon else (lambda x: x * 0.9)  # written in the other unit
+    slip_name = "degrees written as gon" if gon else "gon written as degrees"
+    if unit == "dms":
+        slip = None
+
+    def changed(idx: list[int], fn: Callable[[dict], None]) -> dict:
+        new = copy.deepcopy(m)
+        for i in idx:
+            fn(new["readings"][i])
+        return new
+
+    def set_(key: str, f: Callable[[float], float]) -> Callable[[dict], None]:
+        def apply(r: dict) -> None:
+            r[key] = round(f(float(r[key])) % full, 9)
+
+        return apply
+
+    groups = _groups(rd, full)
+    blocks = groups + [b for b in _sub_blocks(rd) if all(b[1] != g for _, g in groups)]
+    for name, idx in blocks:
+        if all(_is_num(rd[i].get("hz")) for i in idx):
+            yield ("block_hz_180", idx, f"{name}: horizontal circle {half:g} {unit} off",
+                   changed(idx, set_("hz", lambda x: x + half)))  # fmt: skip
+    for name, idx in groups:
+        if all(_is_num(rd[i].get("v")) for i in idx):
+            yield ("face_swapped", idx, f"{name}: vertical circle of the other face",
+                   changed(idx, set_("v", lambda x: full - x)))  # fmt: skip
+        if slip and all(_is_num(rd[i].get("hz")) for i in idx):
+            yield ("gon_degree_slip", idx, f"{name}: horizontal circle {slip_name}",
+                   changed(idx, set_("hz", slip)))  # fmt: skip
+    ten, one = (10.0 / 60.0) / to_deg, 1.0 / to_deg
+    for i in worst:
+        r = rd[i]
+        lab = f"reading {i}" + (f" ({r['label']})" if r.get("label") else "")
+        yield ("s_sign_flipped", [i], f"{lab}: sign of S flipped",
+               changed([i], lambda r: r.__setitem__("s", -float(r["s"]))))  # fmt: skip
+        for key, circle in (("hz", "horizontal"), ("v", "vertical")):
+            if not _is_num(r.get(key)):
+                continue
+            if key == "v":
+                yield ("face_swapped", [i], f"{lab}: vertical circle of the other face",
+                       changed([i], set_("v", lambda x: full - x)))  # fmt: skip
+            if slip:
+                yield ("gon_degree_slip", [i], f"{lab}: {circle} circle {slip_name}",
+                       changed([i], set_(key, slip)))  # fmt: skip
+            for kind, step, text in (("misread_10min", ten, "10'"), ("misread_1deg", one, "1 deg")):
+                for sign in (1.0, -1.0):
+                    fix = f"{'+' if sign > 0 else '-'}{text}"
+                    yield (kind, [i], f"{lab}: {circle} circle misread, corrected by {fix}",
+                           changed([i], set_(key, lambda x, d=sign * step: x + d)))  # fmt: skip
+    flipped = copy.deepcopy(m)
+    flipped["sensor_sign"] = -int(m.get("sensor_sign", 1))
+    yield ("s_sign_flipped", list(range(len(rd))), "sensor sign flipped (all readings)", flipped)
+    if m.get("mark") and m["mark"].get("readings"):
+        from diflux.formats.facecheck import swap_mark_faces  # noqa: PLC0415
+
+        yield ("mark_face_swapped", [], "mark readings in the other faces", swap_mark_faces(m))
+
+
+def _angle_to(d: Mapping, exp: tuple[float, float] | None) -> float:
+    if exp is None or d.get("D") is None or d.get("I") is None:
+        return math.nan
+    a = np.radians([d["D"], d["I"], exp[0], exp[1]])
+    b1 = np.array([math.cos(a[1]) * math.cos(a[0]), math.cos(a[1]) * math.sin(a[0]), math.sin(a[1])])
+    b2 = np.array([math.cos(a[3]) * math.cos(a[2]), math.cos(a[3]) * math.sin(a[2]), math.sin(a[3])])
+    return math.degrees(math.acos(float(np.clip(b1 @ b2, -1.0, 1.0))))
+
+
+def diagnose(
+    session_mapping: Mapping | str,
+    result: Any = None,
+    improvement: float = 0.5,
+    worst: int = 4,
+    expected_sigma: float = EXPECTED_SIGMA_NT,
+) -> list[dict]:
+    """Try the known recording blunders on a session; the ones that make it consistent.
+
+    ``session_mapping``: the session (mapping or file); ``result``: its evaluation
+    (``EvaluationResult`` or its dict; evaluated here when None) — its residuals choose the
+    ``worst`` readings tried for single-reading blunders.  Each hypothesis is evaluated with
+    ``keep_all`` (no outlier rejection).  A candidate is kept when sigma_S falls below
+    ``improvement`` x sigma_S before (and below 3 x ``expected_sigma`` or by a factor 4), or
+    for ``mark_face_swapped`` when it fits equally and brings the field nearer the expected one.
+
+    Returns a list of ``{kind, readings, description, sigma_s_before, sigma_s_after, result}``
+    (``readings``: indices into the session's readings; ``result``: the corrected
+    evaluation's D, I, F, H, Z, delta, epsilon, s_offset, sigma_s, std, baseline, converged,
+    status, warnings), best first: lowest sigma_S after, then fewest readings changed.
+    The session itself is never changed.
+    """
+    from diflux.errors import DifluxError  # noqa: PLC0415
+    from diflux.evaluate import evaluate  # noqa: PLC0415
+
+    m = _load_mapping(session_mapping)
+    base = evaluate(m, keep_all=True)
+    exp = base.expected
+    bd = base.as_dict()
+    before = bd.get("sigma_s")
+    if before is None or not math.isfinite(before):
+        before = math.inf
+    res = _as_dict(result) if result is not None else bd
+    resid = [(abs(r.get("studentized") or r.get("residual") or 0.0), r["index"])
+             for r in res.get("readings", []) if r.get("residual") is not None]  # fmt: skip
+    worst_idx = [i for _, i in sorted(resid, reverse=True)[:worst]]
+    a_before = _angle_to(bd, exp)
+    found: list[dict] = []
+    seen: set[tuple] = set()
+    for kind, idx, text, cand in _candidates(m, worst_idx):
+        key = (kind, tuple(idx), text)
+        if key in seen:
+            continue
+        seen.add(key)
+        try:
+            r = evaluate(cand, keep_all=True, expected_field=exp)
+        except DifluxError:
+            continue
+        if not r.ok:
+            continue
+        d = r.as_dict()
+        after = d.get("sigma_s")
+        if after is None or not math.isfinite(after):
+            continue
+        if kind == "mark_face_swapped":
+            a_after = _angle_to(d, exp)
+            good = after <= 1.05 * before + 0.05 and a_after + 1.0 < a_before
+        else:
+            good = after < improvement * before and (after < 3 * expected_sigma or after < before / 4)
+        if good:
+            found.append({
+                "kind": kind,
+                "readings": list(idx),
+                "description": text,
+                "sigma_s_before": before,
+                "sigma_s_after": after,
+                "result": {k: d[k] for k in _KEEP if k in d},
+            })  # fmt: skip
+    found.sort(key=lambda c: (round(c["sigma_s_after"], 3), len(c["readings"])))
+    return found

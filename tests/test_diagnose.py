@@ -1,0 +1,88 @@
+"""Blunder diagnosis on simulated sets with one known recording blunder injected."""
+
+from __future__ import annotations
+
+import copy
+
+import pytest
+
+from diflux import evaluate
+from diflux.diagnose import diagnose, needs_diagnosis
+from diflux.synth import simulate_session
+
+
+@pytest.fixture(scope="module")
+def clean():
+    """A conventional set (2 x 8 positions) whose inclination block has real circle readings."""
+    s, truth = simulate_session(scheme="conventional", repeat=2, seed=3, variation=3.0)
+    off = s["mark"]["readings"][0]["hz"] - s["mark"]["azimuth"]
+    for r in s["readings"]:
+        if r.pop("meridian", False):
+            r["hz"] = round((truth.D + r["hz"] + off) % 360, 6)
+    return s, truth
+
+
+def _check(session, kind, readings, truth):
+    before = evaluate(session)
+    diag = diagnose(session, before)
+    assert diag, "no correction found"
+    best = diag[0]
+    assert best["kind"] == kind and best["readings"] == readings
+    assert (
+        best["sigma_s_after"] < 1.0 < best["sigma_s_before"]
+        or best["sigma_s_after"] < 0.2 * best["sigma_s_before"]
+    )
+    assert best["result"]["D"] == pytest.approx(truth.D, abs=0.01)
+    assert best["result"]["I"] == pytest.approx(truth.I, abs=0.01)
+    assert set(best) >= {"kind", "readings", "sigma_s_before", "sigma_s_after", "result"}
+    return diag
+
+
+def test_clean_set_needs_no_diagnosis(clean):
+    s, _ = clean
+    assert not needs_diagnosis(evaluate(s))
+    assert diagnose(s) == []
+
+
+def test_block_of_horizontal_readings_180_off(clean):
+    s, truth = clean
+    m = copy.deepcopy(s)
+    for i in (6, 7):  # the 'S' pair of the first inclination block: meridian for the wrong face
+        m["readings"][i]["hz"] = (m["readings"][i]["hz"] + 180.0) % 360.0
+    assert needs_diagnosis(evaluate(m))
+    _check(m, "block_hz_180", [6, 7], truth)
+    assert m["readings"][6]["hz"] != s["readings"][6]["hz"]  # the input is never corrected
+
+
+def test_misread_by_one_degree_and_ten_minutes(clean):
+    s, truth = clean
+    m = copy.deepcopy(s)
+    m["readings"][2]["hz"] += 1.0
+    d = _check(m, "misread_1deg", [2], truth)
+    assert "-1 deg" in d[0]["description"]
+    m = copy.deepcopy(s)
+    m["readings"][9]["v"] += 10.0 / 60.0
+    _check(m, "misread_10min", [9], truth)
+
+
+def test_gon_slip_and_face_swap(clean):
+    s, truth = clean
+    m = copy.deepcopy(s)
+    m["readings"][0]["hz"] = m["readings"][0]["hz"] / 0.9
+    _check(m, "gon_degree_slip", [0], truth)
+    m = copy.deepcopy(s)
+    m["readings"][13]["v"] = 360.0 - m["readings"][13]["v"]
+    _check(m, "face_swapped", [13], truth)
+
+
+def test_sensor_sign_and_mark_faces(clean):
+    s, truth = clean
+    m = copy.deepcopy(s)
+    m["sensor_sign"] = -1
+    d = diagnose(m)
+    assert d[0]["kind"] == "s_sign_flipped" and len(d[0]["readings"]) == len(s["readings"])
+    m = copy.deepcopy(s)
+    m["mark"]["readings"] = [{"hz": x["hz"], "v": 360 - x["v"]} for x in m["mark"]["readings"]]
+    d = diagnose(m)
+    assert [c["kind"] for c in d] == ["mark_face_swapped"]
+    assert d[0]["result"]["D"] == pytest.approx(truth.D, abs=0.01)
