@@ -1,0 +1,474 @@
+"""``diflux batch``: re-evaluate a whole archive of DI sets into a results table and BLV files."""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import os
+import sys
+import time
+from collections import OrderedDict
+from collections.abc import Iterator
+from pathlib import Path
+
+HELP = "re-evaluate an archive of DI sets (sessions, MagPy, USGS files) into a CSV table and BLV"
+DESCRIPTION = """\
+Evaluate every DI set found under DIR: diflux session files (*.json, *.yaml with
+'format: diflux-session/1') and every file of a format 'diflux import' knows (MagPy DI text
+files, USGS web-absolutes JSON, USGS/DMI .xlsm spreadsheets).  Sets from other tools get
+their variometer and scalar data from the IAGA-2002 / ImagCDF files found under DIR (or
+under --variometer), chosen by time.
+
+Writes one row per set to the results table (CSV, or JSON lines when it ends in .jsonl):
+D, I, F, H, Z, collimation, offset, sigma_S, base values and, for a set that could not be
+read or evaluated, the reason.  One bad file never stops the rest; every failure is listed
+at the end.  --blv also writes INTERMAGNET baseline files (one per year).  --combine-days
+evaluates the sets of one station and day together as one data set (seed section 5: shared
+instrument parameters, better determined), after moving each set's horizontal circle onto
+the first set's mark reading.
+
+Exit status: 0 when every set was evaluated, 1 when some failed (listed), 2 when none
+could be.
+
+Example:
+  diflux batch archive/ --out results.csv --blv wic{year}.blv --jobs 2
+"""
+
+SESSION_SUFFIXES = (".json", ".yaml", ".yml")
+SERIES_SUFFIXES = (".sec", ".min", ".zip", ".cdf")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("dir", metavar="DIR", help="archive directory (searched recursively)")
+    p.add_argument("--out", metavar="RESULTS.csv", default="results.csv",
+                   help="results table (default results.csv; .jsonl for JSON lines)")  # fmt: skip
+    p.add_argument("--blv", metavar="FILE",
+                   help="also write IBFV 2.00 baseline files; '{year}' in the name is replaced, "
+                        "else the year is appended when the archive spans several years")  # fmt: skip
+    p.add_argument("--variometer", metavar="PATH",
+                   help="IAGA-2002/ImagCDF file or directory for sets without variometer data "
+                        "(default: those found under DIR)")  # fmt: skip
+    p.add_argument("--station", metavar="CODE", help="station code for imported sets and BLV")
+    p.add_argument("--combine-days", action="store_true",
+                   help="evaluate the sets of one station and day as one combined data set")  # fmt: skip
+    p.add_argument("--keep-all", action="store_true", help="no outlier rejection")
+    p.add_argument("--jobs", type=int, default=1, metavar="N",
+                   help="worker processes (default 1; 0 = one per CPU)")  # fmt: skip
+    p.add_argument("--progress", choices=["auto", "on", "off"], default="auto",
+                   help="progress bar on stderr (default: when stderr is a terminal)")  # fmt: skip
+
+
+# --------------------------------------------------------------------------- discovery
+def discover(root: Path, variometer: Path | None = None) -> tuple[list[Path], list[Path]]:
+    """(DI files, variometer/scalar files) under ``root``, sorted; hidden entries skipped."""
+    di, series = [], []
+    for dirpath, dirnames, filenames in os.walk(root):
+        dirnames[:] = sorted(d for d in dirnames if not d.startswith("."))
+        for name in sorted(filenames):
+            if name.startswith("."):
+                continue
+            p = Path(dirpath) / name
+            low = name.lower()
+            if low.endswith(SERIES_SUFFIXES) or low.endswith(".sec.zip"):
+                series.append(p)
+            elif _is_di_file(p):
+                di.append(p)
+    if variometer is not None:
+        series = (
+            [variometer]
+            if variometer.is_file()
+            else sorted(q for q in variometer.rglob("*") if q.suffix.lower() in SERIES_SUFFIXES)
+        )
+    return di, series
+
+
+def _is_di_file(p: Path) -> bool:
+    low = p.name.lower()
+    if low.endswith((".xlsm", ".xlsx")):
+        return True
+    if low.endswith((".blv", ".csv", ".png", ".jsonl")):
+        return False
+    try:
+        with p.open("rb") as fh:
+            head = fh.read(2048).decode("utf-8", errors="replace")
+    except OSError:
+        return True  # listed, so that the failure is reported
+    if "diflux-session/" in head:
+        return True
+    from diflux.formats.detect import detect_di_format  # noqa: PLC0415
+
+    try:
+        return detect_di_format(p) is not None
+    except Exception:  # noqa: BLE001 - unreadable: report it as a failure
+        return True
+
+
+# --------------------------------------------------------------------------- variometer index
+class SeriesIndex:
+    """Variometer/scalar files by time coverage, read on demand (a few kept in memory)."""
+
+    def __init__(self, files: list[Path], keep: int = 4):
+        self.files = list(files)
+        self._cover: dict[Path, tuple] | None = None
+        self._cache: OrderedDict = OrderedDict()
+        self.keep = keep
+
+    def _load(self, p: Path, kind: str):
+        from diflux.formats.detect import read_field_series  # noqa: PLC0415
+
+        key = (p, kind)
+        if key in self._cache:
+            self._cache.move_to_end(key)
+            return self._cache[key]
+        s = read_field_series(p, kind)
+        self._cache[key] = s
+        if len(self._cache) > self.keep:
+            self._cache.popitem(last=False)
+        return s
+
+    def coverage(self) -> dict[Path, tuple]:
+        if self._cover is None:
+            self._cover = {}
+            for p in self.files:
+                try:
+                    s = self._load(p, "vector")
+                except Exception:  # noqa: BLE001 - a broken variometer file just covers nothing
+                    continue
+                if len(s):
+                    self._cover[p] = (s.times[0], s.times[-1])
+        return self._cover
+
+    def find(self, t0, t1, kind: str = "vector"):
+        """The series of a file covering [t0, t1], or None."""
+        for p, (a, b) in self.coverage().items():
+            if a <= t0 and t1 <= b:
+                try:
+                    return self._load(p, kind)
+                except Exception:  # noqa: BLE001
+                    return None
+        return None
+
+
+# --------------------------------------------------------------------------- combining
+def combine_sessions(sessions: list[dict]) -> dict:
+    """One session from several sets of one day and instrument (seed section 5).
+
+    Each set's horizontal circle is moved onto the first set's face-left mark reading (its
+    own mark readings give the shift), readings are merged in time order, variometer and
+    scalar samples united.  Needs the same angle unit, sensor sign and mark azimuth.
+    """
+    from diflux.errors import InputError  # noqa: PLC0415
+    from diflux.formats.facecheck import _mark_left  # noqa: PLC0415
+
+    first = sessions[0]
+    unit = first.get("angle_unit", "deg")
+    for s in sessions[1:]:
+        for key in ("angle_unit", "sensor_sign"):
+            if s.get(key, first.get(key)) != first.get(key):
+                raise InputError(f"cannot combine sets with different {key}")
+    out = copy.deepcopy(first)
+    full = 400.0 if unit == "gon" else 360.0
+    k = 0.9 if unit == "gon" else 1.0
+    left0 = _mark_left(first["mark"], unit) if first.get("mark") else None
+    readings = []
+    for s in sessions:
+        shift = 0.0
+        if left0 is not None and s.get("mark"):
+            if abs(float(s["mark"]["azimuth"]) - float(first["mark"]["azimuth"])) > 1e-9:
+                raise InputError("cannot combine sets with different mark azimuths")
+            shift = ((left0 - _mark_left(s["mark"], unit)) / k) % full
+        for r in s["readings"]:
+            r = dict(r)
+            if not r.get("meridian"):
+                r["hz"] = round((float(r["hz"]) + shift) % full, 9)
+            readings.append(r)
+    readings.sort(key=lambda r: str(r["time"]))
+    out["readings"] = readings
+    out.pop("reference_time", None)
+    for block, key in (("variometer", "samples"), ("scalar", "samples")):
+        merged: dict[str, dict] = {}
+        for s in sessions:
+            for smp in (s.get(block) or {}).get(key, []):
+                merged.setdefault(str(smp["time"]), smp)
+        if merged:
+            out.setdefault(block, {})
+            out[block] = {**out[block], key: [merged[t] for t in sorted(merged)]}
+    return out
+
+
+# --------------------------------------------------------------------------- work units
+def _read_sets(path: Path, index: SeriesIndex, station: str | None) -> list[tuple[str, dict]]:
+    """(set name, session mapping) of one DI file; raises DifluxError on bad input."""
+    import json  # noqa: PLC0415
+
+    from diflux.errors import InputError  # noqa: PLC0415
+    from diflux.formats.detect import detect_di_format  # noqa: PLC0415
+
+    fmt = detect_di_format(path)
+    if fmt == "session" or (fmt is None and path.suffix.lower() in SESSION_SUFFIXES):
+        text = path.read_text(encoding="utf-8")
+        if path.suffix.lower() == ".json":
+            try:
+                return [("", json.loads(text))]
+            except json.JSONDecodeError as err:
+                raise InputError(f"not JSON: {err.msg}", source=str(path),
+                                 where=f"line {err.lineno}") from None  # fmt: skip
+        import yaml  # noqa: PLC0415
+
+        try:
+            return [("", yaml.safe_load(text))]
+        except yaml.YAMLError as err:
+            raise InputError(f"not YAML: {err}", source=str(path)) from None
+    if fmt == "magpy":
+        import numpy as np  # noqa: PLC0415
+
+        from diflux.formats.magpy_di import magpy_to_session, read_magpy_di  # noqa: PLC0415
+
+        di = read_magpy_di(path)
+        t0 = min(p.time for p in di.positions) - np.timedelta64(60, "s")
+        t1 = max(p.time for p in di.positions) + np.timedelta64(60, "s")
+        var = index.find(t0, t1, "vector")
+        sca = None
+        if var is None:
+            raise InputError("no variometer file under the archive covers the readings",
+                             source=str(path))  # fmt: skip
+        s, _ = magpy_to_session(di, variometer=var, scalar=sca, station=station)
+        return [("", s)]
+    if fmt == "usgs-json":
+        from diflux.formats.usgs_json import read_usgs_json  # noqa: PLC0415
+
+        return [(f"set {k}", s) for k, (s, _) in enumerate(read_usgs_json(path, station), 1)]
+    if fmt == "xlsm":
+        from diflux.formats.xlsm import read_xlsm  # noqa: PLC0415
+
+        s, _ = read_xlsm(path, station=station)
+        return [("", s)]
+    raise InputError("not a DI file of a known format", source=str(path))
+
+
+def _station_code(session: dict) -> str:
+    st = session.get("station")
+    return str((st.get("code") if isinstance(st, dict) else st) or "")
+
+
+def _row_and_blv(source: str, set_name: str, res: dict, session: dict) -> tuple[dict, dict | None]:
+    from diflux.formats.results_csv import result_row  # noqa: PLC0415
+
+    row = result_row(source, res, set_name)
+    blv = None
+    if res.get("baseline") and res.get("converged"):
+        blv = {k: res.get(k) for k in ("reference_time", "H", "F", "baseline")}
+        blv["station"] = _station_code(session)
+    return row, blv
+
+
+def evaluate_path(args: tuple) -> list[tuple[dict, dict | None]]:
+    """Worker: evaluate every set of one file; never raises (failures become error rows)."""
+    path, series_files, station, keep_all = args
+    from diflux import evaluate  # noqa: PLC0415
+    from diflux.errors import DifluxError  # noqa: PLC0415
+    from diflux.formats.results_csv import error_row  # noqa: PLC0415
+
+    index = _worker_index(series_files)
+    src = str(path)
+    try:
+        sets = _read_sets(Path(path), index, station)
+    except DifluxError as err:
+        return [(error_row(src, str(err)), None)]
+    except Exception as err:  # noqa: BLE001 - one bad file never stops the batch
+        return [(error_row(src, f"{src}: cannot read ({type(err).__name__}: {err})"), None)]
+    out = []
+    for name, s in sets:
+        try:
+            res = evaluate(s, keep_all=keep_all or None).as_dict()
+            out.append(_row_and_blv(src, name, res, s))
+        except DifluxError as err:
+            msg = str(err)
+            out.append((error_row(src, msg if src in msg else f"{src}: {msg}", name), None))
+        except Exception as err:  # noqa: BLE001
+            out.append((error_row(src, f"{src}: evaluation failed ({type(err).__name__}: {err})",
+                                  name), None))  # fmt: skip
+    return out
+
+
+_INDEX: dict[tuple, SeriesIndex] = {}
+
+
+def _worker_index(files: tuple) -> SeriesIndex:
+    if files not in _INDEX:
+        _INDEX.clear()
+        _INDEX[files] = SeriesIndex([Path(f) for f in files])
+    return _INDEX[files]
+
+
+def evaluate_day(args: tuple) -> list[tuple[dict, dict | None]]:
+    """Worker for --combine-days: the sets of one (station, day) as one data set."""
+    paths, series_files, station, keep_all = args
+    from diflux import evaluate  # noqa: PLC0415
+    from diflux.errors import DifluxError  # noqa: PLC0415
+    from diflux.formats.results_csv import error_row  # noqa: PLC0415
+
+    index = _worker_index(series_files)
+    sets, out = [], []
+    for p in paths:
+        try:
+            sets.extend(s for _, s in _read_sets(Path(p), index, station))
+        except DifluxError as err:
+            out.append((error_row(str(p), str(err)), None))
+    if not sets:
+        return out
+    src = " + ".join(str(p) for p in paths)
+    try:
+        res = evaluate(combine_sessions(sets), keep_all=keep_all or None).as_dict()
+        out.append(_row_and_blv(src, f"{len(sets)} sets combined", res, sets[0]))
+    except DifluxError as err:
+        out.append((error_row(src, f"{src}: {err}", "combined"), None))
+    return out
+
+
+def _day_key(path: Path, index: SeriesIndex, station: str | None) -> tuple:
+    try:
+        sets = _read_sets(path, index, station)
+        s = sets[0][1]
+        st = s.get("station")
+        code = st.get("code") if isinstance(st, dict) else st
+        return (str(code), str(s["readings"][0]["time"])[:10])
+    except Exception:  # noqa: BLE001 - evaluated alone: its failure is reported there
+        return ("", str(path))
+
+
+# --------------------------------------------------------------------------- progress
+class Progress:
+    """A one-line progress bar on stderr."""
+
+    def __init__(self, total: int, enabled: bool):
+        self.total, self.enabled, self.done, self.failed = total, enabled, 0, 0
+        self.t0 = time.perf_counter()
+        self._last = 0.0
+
+    def step(self, n_failed: int = 0) -> None:
+        self.done += 1
+        self.failed += n_failed
+        now = time.perf_counter()
+        if self.enabled and (now - self._last > 0.1 or self.done == self.total):
+            self._last = now
+            frac = self.done / max(self.total, 1)
+            bar = "#" * int(30 * frac)
+            rate = self.done / max(now - self.t0, 1e-9)
+            sys.stderr.write(f"\r[{bar:<30}] {self.done}/{self.total} files, "
+                             f"{self.failed} failed, {rate:.0f}/s ")  # fmt: skip
+            sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\n")
+
+
+# --------------------------------------------------------------------------- run
+def run_batch(
+    root: Path,
+    out: Path,
+    blv: str | None = None,
+    variometer: Path | None = None,
+    station: str | None = None,
+    combine_days: bool = False,
+    keep_all: bool = False,
+    jobs: int = 1,
+    progress: bool = False,
+) -> dict:
+    """Evaluate an archive; returns a summary ``{sets, failed, failures, blv_files, seconds}``."""
+    from diflux.errors import InputError  # noqa: PLC0415
+    from diflux.formats.results_csv import ResultsWriter  # noqa: PLC0415
+
+    if not root.is_dir():
+        raise InputError("not a directory", source=str(root))
+    di_files, series_files = discover(root, variometer)
+    series_t = tuple(str(p) for p in series_files)
+    if combine_days:
+        index = _worker_index(series_t)
+        groups: OrderedDict = OrderedDict()
+        for p in di_files:
+            groups.setdefault(_day_key(p, index, station), []).append(str(p))
+        tasks = [(tuple(g), series_t, station, keep_all) for g in groups.values()]
+        worker = evaluate_day
+    else:
+        tasks = [(str(p), series_t, station, keep_all) for p in di_files]
+        worker = evaluate_path
+    t0 = time.perf_counter()
+    bar = Progress(len(tasks), progress)
+    blv_rows: list[dict] = []
+    failures: list[str] = []
+    n_sets = 0
+    with ResultsWriter(out) as writer:
+        for rows in _map(worker, tasks, jobs):
+            nf = 0
+            for row, b in rows:
+                writer.add(row)
+                n_sets += 1
+                if row["status"] == "error":
+                    nf += 1
+                    failures.append(row["error"])
+                if b is not None:
+                    blv_rows.append(b)
+            bar.step(nf)
+    bar.close()
+    blv_files = _write_blvs(blv, blv_rows, station, root) if blv else []
+    return {"sets": n_sets, "failed": len(failures), "failures": failures,
+            "blv_files": blv_files, "seconds": time.perf_counter() - t0}  # fmt: skip
+
+
+def _map(worker, tasks: list, jobs: int) -> Iterator:
+    if jobs == 0:
+        jobs = os.cpu_count() or 1
+    if jobs <= 1 or len(tasks) < 8:
+        for t in tasks:
+            yield worker(t)
+        return
+    import multiprocessing as mp  # noqa: PLC0415
+
+    ctx = mp.get_context("fork") if hasattr(os, "fork") else mp.get_context()
+    chunk = max(1, min(64, len(tasks) // (jobs * 8)))
+    with ctx.Pool(jobs) as pool:
+        yield from pool.imap(worker, tasks, chunksize=chunk)
+
+
+def _write_blvs(pattern: str, rows: list[dict], station: str | None, root: Path) -> list[str]:
+    from diflux.formats.blv import blv_from_results, write_blv  # noqa: PLC0415
+
+    if not rows:
+        return []
+    years = sorted({int(str(r["reference_time"])[:4]) for r in rows})
+    codes = sorted({r.get("station") or "" for r in rows} - {""})
+    code = station or (codes[0] if codes else "XXX")
+    names = []
+    for y in years:
+        if "{year}" in pattern:
+            name = pattern.replace("{year}", str(y))
+        elif len(years) > 1:
+            p = Path(pattern)
+            name = str(p.with_name(f"{p.stem}{y}{p.suffix}"))
+        else:
+            name = pattern
+        write_blv(name, blv_from_results(rows, code, year=y))
+        names.append(name)
+    return names
+
+
+def run(args: argparse.Namespace) -> int:
+    enabled = args.progress == "on" or (args.progress == "auto" and sys.stderr.isatty())
+    summary = run_batch(
+        Path(args.dir), Path(args.out), args.blv,
+        Path(args.variometer) if args.variometer else None, args.station, args.combine_days,
+        args.keep_all, args.jobs, enabled,
+    )  # fmt: skip
+    for f in summary["failures"]:
+        print(f"diflux batch: failed: {f}", file=sys.stderr)
+    ok = summary["sets"] - summary["failed"]
+    print(f"{ok} of {summary['sets']} sets evaluated in {summary['seconds']:.1f} s -> {args.out}"
+          + "".join(f", {b}" for b in summary["blv_files"]))  # fmt: skip
+    if summary["sets"] == 0:
+        print(f"diflux batch: no DI sets found under {args.dir}", file=sys.stderr)
+        return 2
+    if ok == 0:
+        return 2
+    return 0 if summary["failed"] == 0 else 1
