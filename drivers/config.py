@@ -153,7 +153,11 @@ def _show(v: Any) -> str:
 
 @dataclass(frozen=True)
 class InstrumentConfig:
-    """One configured instrument (all times in seconds)."""
+    """One configured instrument (all times in seconds).
+
+    ``max_clock_difference``: when the instrument's own (GPS) time differs from the host time
+    stamp by more than this, the status reason says so (the host time stays the time stamp).
+    """
 
     name: str
     driver: str
@@ -171,6 +175,7 @@ class InstrumentConfig:
     orientation: str = "hez"
     register_map: RegisterMap | None = None
     poll_interval: float = 0.05
+    max_clock_difference: float = 0.5
 
     @property
     def endpoint(self) -> str:
@@ -201,6 +206,7 @@ class InstrumentsConfig:
 _INSTRUMENT_KEYS = {
     "driver", "role", "port", "host", "baudrate", "latency", "timeout", "stale_after",
     "buffer", "sign", "line_format", "orientation", "register_map", "poll_interval",
+    "max_clock_difference",
 }  # fmt: skip
 
 
@@ -237,6 +243,7 @@ def _instrument(name: str, c: _Checker, base: str | None) -> InstrumentConfig:
         timeout=c.num("timeout", 0.2, lo=0.01, hi=30.0),
         stale_after=c.num("stale_after", 2.0, lo=0.05, hi=3600.0),
         buffer=c.int("buffer", 20000, lo=10, hi=10_000_000),
+        max_clock_difference=c.num("max_clock_difference", 0.5, lo=0.0, hi=86400.0),
     )
     if driver == "modbus":
         host, port = _host_port(c)

@@ -407,8 +407,11 @@ class AcquisitionHub:
                 self._set(ch, "stale", f"no data for {now - last:.1f} s")
             else:
                 reason = "receiving"
+                diff = ch.clock_difference
+                if diff is not None and abs(diff) > ch.cfg.max_clock_difference:
+                    reason += f"; instrument clock {-diff:+.2f} s off the host clock"
                 if rej is not None and now - rej[0] < REJECT_MEMORY:
-                    reason = f"receiving; last rejected frame: {rej[1]}"
+                    reason += f"; last rejected frame: {rej[1]}"
                 self._set(ch, "ok", reason)
 
     def _store(self, ch: _Channel, samples: list[Sample], rejected: list[str], now: float) -> None:

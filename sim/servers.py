@@ -53,7 +53,7 @@ class PtyServer:
         *,
         faults: SerialFaults | None = None,
         clock: Callable[[], float] = time.time,
-        history: int = 100_000,
+        history: int = 20_000,
     ):
         self.name = name
         self.link = link

@@ -177,17 +177,15 @@ class SimulatedSetup:
             disturbance_amplitude=fc["disturbance_amplitude"],
         )
         th = cfg["theodolite"]
-        self.pillar = str(th.get("pillar") or next(iter(self.station.pillars), "A"))
+        # the DI pillar and mark: as configured if the station has them, else its first ones
+        pillars, marks = self.station.pillars, self.station.marks
+        self.pillar = th.get("pillar") if th.get("pillar") in pillars else next(iter(pillars), "A")
         mark_name = th.get("mark")
-        marks = self.station.marks
-        if mark_name is not None and mark_name in marks:
-            self.mark = marks[mark_name]
-            mark_az = self.mark.azimuth
-        elif marks:
-            self.mark = next(iter(marks.values()))
-            mark_az = self.mark.azimuth
-        else:
-            self.mark, mark_az = None, 0.0
+        if mark_name not in marks:
+            mark_name = next((m for m, mk in marks.items() if mk.pillar == self.pillar), None)
+            mark_name = mark_name or next(iter(marks), None)
+        self.mark = marks[mark_name] if mark_name is not None else None
+        mark_az = self.mark.azimuth if self.mark is not None else 0.0
         self.theodolite = VirtualTheodolite(
             mark_azimuth=mark_az, hz_mark_left=th["hz_mark_left"], hz=th["hz"], v=th["v"]
         )

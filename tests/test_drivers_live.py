@@ -189,3 +189,13 @@ def test_raw_streams_are_recorded(sim, tmp_path):
     idx = (tmp_path / "fluxgate.raw.idx").read_text().split()
     assert len(idx) % 3 == 0 and int(idx[-2]) + int(idx[-1]) == len(raw)
     assert (tmp_path / "modbus_variometer.raw").stat().st_size > 0
+
+
+def test_instrument_clock_difference_is_watched():
+    with SimulatedSetup(seed=6, config={"scalar": {"clock_error": 2.0}}) as sim:
+        with AcquisitionHub(sim.instruments_config()) as hub:
+            assert wait_for(lambda: hub.count("scalar") >= 1, 6.0)
+            assert wait_for(lambda: hub.status()["scalar"].state == "ok", 3.0)
+            st = hub.status()["scalar"]
+            assert st.clock_difference == pytest.approx(-2.0, abs=0.2)
+            assert "instrument clock +2.0" in st.reason
