@@ -1,1 +1,14 @@
-"""Simulated instruments behind real pseudo-terminals and a Modbus TCP server."""
+"""Simulated instruments behind real pseudo-terminals and a Modbus TCP server.
+
+Physics (``field``, ``theodolite``, ``instruments``) is kept apart from the servers
+(``servers``: ptys and pymodbus) and fault switches (``faults``); ``setup.SimulatedSetup``
+assembles everything in-process, ``control`` is the line protocol of ``diflux sim``.
+
+Typical use::
+
+    from diflux.sim.setup import SimulatedSetup
+    with SimulatedSetup(seed=1, field=(-1.5, 4.0, 33000.0)) as sim:
+        hub_config = sim.instruments_config()
+        sim.set_pose(sim.hz_for_azimuth(90.0), 90.0)
+        sim.truth(t).D, sim.base_values(t), sim.parameters()
+"""
