@@ -109,9 +109,7 @@ class Journal:
             os.fsync(self._fh.fileno())
         except OSError as err:
             self._seq -= 1
-            raise InputError(
-                f"cannot write the journal: {err.strerror}", source=str(self.path)
-            ) from None
+            raise InputError(f"cannot write the journal: {err.strerror}", source=str(self.path)) from None
         return record
 
     def close(self) -> None:
@@ -179,9 +177,7 @@ def read_journal(path: str | Path) -> JournalContents:
             )
         raise InputError("not a diflux journal (no readable event)", source=str(p))
     if out.events[0].get("format") != FORMAT:
-        raise InputError(
-            f"journal format {out.events[0].get('format')!r} is not {FORMAT!r}", source=str(p)
-        )
+        raise InputError(f"journal format {out.events[0].get('format')!r} is not {FORMAT!r}", source=str(p))
     return out
 
 

@@ -159,9 +159,7 @@ def capture_from_samples(
     The time of the capture is the mean sample time.  Refused (:class:`CaptureRefused`) when
     the newest good sample is older than ``stale_after`` seconds or there is none.
     """
-    good = [
-        x for x in samples if x.status == "ok" and "s" in x.values and math.isfinite(x.values["s"])
-    ]
+    good = [x for x in samples if x.status == "ok" and "s" in x.values and math.isfinite(x.values["s"])]
     if not good:
         raise CaptureRefused("no fluxgate data: reading refused", source="fluxgate")
     newest = max(x.time.timestamp() for x in good)
@@ -419,16 +417,12 @@ class Measurement:
             )
         return None
 
-    def prediction(
-        self, position: int, solution: dict[str, Any] | None = None
-    ) -> Prediction | None:
+    def prediction(self, position: int, solution: dict[str, Any] | None = None) -> Prediction | None:
         """Where S should vanish at scheme position ``position`` (degrees)."""
         g = self.guess(solution)
         if g is None or self.scheme is None:
             return None
-        return predict(
-            self.scheme.positions[position], g, self.config.mark_azimuth, self.hz_mark_left()
-        )
+        return predict(self.scheme.positions[position], g, self.config.mark_azimuth, self.hz_mark_left())
 
     def position(self, index: int) -> Position:
         assert self.scheme is not None

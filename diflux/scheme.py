@@ -195,20 +195,12 @@ def adjust_s_scheme(inclination_deg: float, alpha: float | None = None, ab: bool
     tilted = [
         Position("5", 90.0 - a, d("NNE"), "L", hint=f"xi 90-{a:g}, telescope up, {n}NE"),
         Position("6", 270.0 - a, d("SSW"), "R", hint=f"invert, xi 270-{a:g}, down, {s}SW"),
-        Position(
-            "6a", 90.0 - a, d("NNW"), "L", optional=True, hint=f"invert, xi 90-{a:g}, up, {n}NW"
-        ),
-        Position(
-            "6b", 270.0 - a, d("SSE"), "R", optional=True, hint=f"invert, xi 270-{a:g}, down, {s}SE"
-        ),
+        Position("6a", 90.0 - a, d("NNW"), "L", optional=True, hint=f"invert, xi 90-{a:g}, up, {n}NW"),
+        Position("6b", 270.0 - a, d("SSE"), "R", optional=True, hint=f"invert, xi 270-{a:g}, down, {s}SE"),
         Position("7", 90.0 + a, d("SSE"), "L", hint=f"xi 90+{a:g}, telescope down, {s}SE"),
         Position("8", 270.0 + a, d("NNW"), "R", hint=f"invert, xi 270+{a:g}, up, {n}NW"),
-        Position(
-            "8a", 90.0 + a, d("SSW"), "L", optional=True, hint=f"invert, xi 90+{a:g}, down, {s}SW"
-        ),
-        Position(
-            "8b", 270.0 + a, d("NNE"), "R", optional=True, hint=f"invert, xi 270+{a:g}, up, {n}NE"
-        ),
+        Position("8a", 90.0 + a, d("SSW"), "L", optional=True, hint=f"invert, xi 90+{a:g}, down, {s}SW"),
+        Position("8b", 270.0 + a, d("NNE"), "R", optional=True, hint=f"invert, xi 270+{a:g}, up, {n}NE"),
     ]
     positions = _horizontal_positions() + [p for p in tilted if ab or not p.optional]
     return Scheme(
@@ -246,8 +238,7 @@ def equatorial_scheme(inclination_deg: float, alpha: float | None = None) -> Sch
     scheme = adjust_s_scheme(inc, a, ab=True)
     scheme.name = "equatorial"
     scheme.notes.append(
-        f"equatorial variant: every reading within {a:g} deg of the horizontal, "
-        "no zenith ocular needed"
+        f"equatorial variant: every reading within {a:g} deg of the horizontal, no zenith ocular needed"
     )
     return scheme
 
@@ -278,8 +269,7 @@ def scheme_by_name(name: str, inclination_deg: float, alpha: float | None = None
     if name.endswith((".yaml", ".yml")) or Path(name).exists():
         return scheme_from_yaml(name, inclination_deg)
     raise InputError(
-        f"unknown scheme {name!r}: use adjust-s, adjust-s-ab, conventional, equatorial "
-        "or a YAML file",
+        f"unknown scheme {name!r}: use adjust-s, adjust-s-ab, conventional, equatorial or a YAML file",
         source="scheme",
     )
 
@@ -287,9 +277,7 @@ def scheme_by_name(name: str, inclination_deg: float, alpha: float | None = None
 _POSITION_KEYS = {"label", "v", "toward", "face", "adjust", "optional", "hint"}
 
 
-def scheme_from_mapping(
-    data: Any, source: str = "scheme", inclination_deg: float | None = None
-) -> Scheme:
+def scheme_from_mapping(data: Any, source: str = "scheme", inclination_deg: float | None = None) -> Scheme:
     """A custom scheme from a mapping (as read from YAML)::
 
         name: my-scheme

@@ -1,0 +1,101 @@
+"""``diflux measure``: the guided DI-flux measurement at the pillar."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+HELP = "guided DI-flux measurement: live instruments, live solution, redo on the spot"
+DESCRIPTION = """\
+The observer's screen at the pillar.  A set-up screen (observer, pillar, instruments, mark,
+angle unit, scheme), then step-by-step guidance: what to set, where S should be zero (from
+the expected field, then from the live solution), a capture of S from the fluxgate with one key
+(Enter: mean of the last second, refused when the data are stale; type S for electronics
+without output), the live solution from the fifth reading and "redo now" for outliers (F3).
+F10 saves the session file, a Markdown report with a residual plot, and the journal.
+
+Every event is written to a journal (fsync) before the screen confirms it; after a crash,
+--resume JOURNAL restores the session.
+
+Without --instruments the simulated instruments are started (with a virtual theodolite),
+so the command works with no configuration.  --manual: no instruments, S typed.
+
+examples:
+  diflux measure
+  diflux measure --station station.yaml --instruments instruments.yaml --out today
+  diflux measure --manual --unit gon
+  diflux measure --resume today/journal.jsonl
+"""
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--station", metavar="STATION.yaml", help="station profile (bundled default)")
+    p.add_argument(
+        "--instruments",
+        metavar="INSTRUMENTS.yaml",
+        help="instruments configuration (default: start the simulated instruments)",
+    )
+    p.add_argument("--manual", action="store_true", help="no instruments: type S by hand")
+    p.add_argument("--resume", metavar="JOURNAL", help="continue the session of this journal")
+    p.add_argument("--out", metavar="DIR", help="output directory (default: diflux-STATION-TIME)")
+    p.add_argument("--pillar", help="the DI pillar (default: the first of the station)")
+    p.add_argument("--observer", default="", help="observer's name")
+    p.add_argument("--unit", choices=("deg", "gon", "dms"), default="deg", help="angle entry unit")
+    p.add_argument(
+        "--scheme",
+        default=None,
+        help="adjust-s (default), adjust-s-ab, equatorial, conventional or a YAML file",
+    )
+    p.add_argument("--alpha", type=float, help="tilt alpha (deg); default from the inclination")
+    p.add_argument("--sign", type=int, choices=(1, -1), default=1, help="sensor sign c")
+    p.add_argument("--field-f", type=float, help="constant F (nT) when there is no scalar")
+
+
+def run(args: argparse.Namespace) -> int:
+    from diflux.drivers.config import load_station
+    from diflux.scheme import default_scheme
+    from diflux.ui.app import DifluxApp
+    from diflux.ui.launch import (
+        config_for_station,
+        default_out_dir,
+        hub_backend,
+        manual_backend,
+        open_journal,
+        run_app,
+        simulated_backend,
+    )
+
+    station = load_station(args.station)
+    if args.resume:
+        out_dir = Path(args.out) if args.out else Path(args.resume).parent
+    else:
+        out_dir = Path(args.out) if args.out else default_out_dir(station.code)
+        out_dir.mkdir(parents=True, exist_ok=True)
+    journal, measurement, warnings = open_journal(out_dir, args.resume)
+    pillar = args.pillar
+    try:
+        if args.manual:
+            backend = manual_backend()
+        elif args.instruments:
+            backend = hub_backend(args.instruments)
+        else:
+            backend, sim = simulated_backend(station=args.station)
+            pillar = pillar or sim.pillar
+    except BaseException:
+        journal.close()
+        raise
+    cfg = config_for_station(station, pillar, entry_unit=args.unit, sensor_sign=args.sign,
+                             observer=args.observer, field_f=args.field_f)  # fmt: skip
+    if args.manual and cfg.field_f is None:
+        cfg.field_f = cfg.expected_field.get("F")
+    inc = float(cfg.expected_field.get("I", 60.0))
+    scheme_name = args.scheme or default_scheme(inc).name
+    app = DifluxApp(backend, journal, out_dir, measurement=measurement, config=cfg,
+                    scheme_name=scheme_name, alpha=args.alpha,
+                    resume_warnings=warnings)  # fmt: skip
+    code = run_app(app)
+    for w in warnings:
+        print(f"diflux measure: {w}")
+    if app.outputs:
+        print(f"diflux measure: session, report and journal written to {out_dir}")
+    return code

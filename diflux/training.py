@@ -1,0 +1,308 @@
+"""Training mode: blunder injection, scoring against the simulator's truth, and the autopilot.
+
+* :class:`Trainer` is given to the app in ``diflux train``: when a reading is taken from the
+  virtual theodolite it may record the circles with an injected blunder (a misread of 10', a
+  gon/degree slip, the wrong face) so that the trainee practises the redo; at the end
+  :meth:`Trainer.score` compares the result with the simulator's truth.
+* :func:`autopilot_plan` / :class:`Autopilot` drive a complete session hands-free *through the
+  UI* (key presses on a Textual pilot): sight the mark, turn to the predicted zero, null S with a
+  Newton step on the live fluxgate reading, take the reading, redo what the solver flags, finish.
+
+Angles in degrees unless stated, field values nT, times POSIX seconds.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import random
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+from diflux.measurement import Measurement, Solution, Step, parse_iso
+
+#: Blunder kinds: what the trainee "wrote down" differs from the true circle reading.
+BLUNDERS = {
+    "misread": "horizontal circle misread by 10'",
+    "gon": "gon/degree slip: the horizontal reading written in the wrong unit",
+    "face": "wrong face: the vertical reading of the other face written down",
+}
+
+
+def apply_blunder(kind: str, hz: float, v: float) -> tuple[float, float]:
+    """The circle readings (deg) as written down with blunder ``kind``."""
+    if kind == "misread":
+        return (hz + 10.0 / 60.0) % 360.0, v
+    if kind == "gon":
+        return (hz / 0.9) % 360.0, v
+    if kind == "face":
+        return hz, (360.0 - v) % 360.0
+    raise ValueError(f"unknown blunder {kind!r} (use {', '.join(BLUNDERS)})")
+
+
+@dataclass
+class Trainer:
+    """Blunders and scoring for one training session.
+
+    ``sim`` is the :class:`diflux.sim.setup.SimulatedSetup` (its ``truth(t)``, ``base_values``,
+    ``parameters()``); ``blunders`` the kinds to inject, one each, into readings chosen with
+    ``seed`` among the tilted positions of the scheme (first attempts only, never a redo).
+    """
+
+    sim: Any
+    blunders: list[str] = field(default_factory=list)
+    seed: int = 0
+    started: float = field(default_factory=time.time)
+    _plan: dict[int, str] | None = None
+
+    def journal_info(self) -> dict[str, Any]:
+        return {"seed": self.seed, "blunders": list(self.blunders)}
+
+    def plan(self, m: Measurement) -> dict[int, str]:
+        """Scheme position -> blunder kind (deterministic from the seed)."""
+        if self._plan is None:
+            assert m.scheme is not None
+            n = len(m.scheme.positions)
+            tilted = [i for i, p in enumerate(m.scheme.positions) if p.xi not in (90.0, 270.0)]
+            candidates = [i for i in tilted if i >= 5] or list(range(min(5, n - 1), n))
+            rng = random.Random(self.seed)
+            chosen = rng.sample(candidates, min(len(self.blunders), len(candidates)))
+            self._plan = dict(zip(sorted(chosen), self.blunders, strict=False))
+        return self._plan
+
+    def recorded_circles(
+        self, m: Measurement, step: Step, hz: float, v: float
+    ) -> tuple[float, float, dict[str, Any]]:
+        """What gets written down for a reading taken at the true pose ``hz``, ``v`` (deg)."""
+        if step.kind != "reading" or step.redo_of is not None:
+            return hz, v, {}
+        kind = self.plan(m).get(int(step.position))
+        if kind is None or any(r.position == step.position for r in m.readings):
+            return hz, v, {}
+        bhz, bv = apply_blunder(kind, hz, v)
+        return bhz, bv, {"blunder": kind, "true_hz": hz, "true_v": v}
+
+    def score(self, m: Measurement, sol: Solution) -> dict[str, Any]:
+        """Errors against the simulator's truth, time per reading, blunders caught."""
+        out: dict[str, Any] = {}
+        times = sorted(parse_iso(r.time).timestamp() for r in m.readings)
+        if len(times) > 1:
+            out["time per reading (s)"] = round((times[-1] - times[0]) / (len(times) - 1), 1)
+        caught = [rid for rid in m.blunders if not m.reading(rid).active]
+        missed = [rid for rid in m.blunders if m.reading(rid).active]
+        out["blunders injected"] = len(m.blunders)
+        out["blunders caught (redone)"] = len(caught)
+        if missed:
+            out["blunders missed"] = ", ".join(
+                f"{m.reading(r).label} ({m.blunders[r]['blunder']})" for r in missed
+            )
+        if not sol.ok:
+            out["result"] = f"no solution: {sol.message}"
+            return out
+        r = sol.result
+        t_ref = parse_iso(r["reference_time"]).timestamp()
+        truth = self.sim.truth(t_ref)
+        out["D error (arcsec)"] = round((r["D"] - math.degrees(truth.D)) * 3600.0, 1)
+        out["I error (arcsec)"] = round((r["I"] - math.degrees(truth.I)) * 3600.0, 1)
+        out["F error (nT)"] = round(r["F"] - truth.F, 2)
+        p = self.sim.parameters()
+        out["delta error (arcmin)"] = round(r["delta"] * 60 - p["delta_arcmin"], 2)
+        out["epsilon error (arcmin)"] = round(r["epsilon"] * 60 - p["eps_arcmin"], 2)
+        out["S offset error (nT)"] = round(r["s_offset"] - p["s_off"], 2)
+        bl = r.get("baseline")
+        if bl and bl.get("orientation") == "HEZ":
+            tb = self.sim.base_values(t_ref)["variometer"]
+            out["HB error (nT)"] = round(bl["H"] - tb["HB"], 2)
+            out["DB error (arcsec)"] = round(_wrap(bl["D"] - tb["DB_deg"]) * 3600.0, 1)
+            out["ZB error (nT)"] = round(bl["Z"] - tb["ZB"], 2)
+        out["sigma_S (nT)"] = round(r["sigma_s"], 2) if r.get("sigma_s") is not None else None
+        return out
+
+
+def _wrap(deg: float) -> float:
+    return (deg + 180.0) % 360.0 - 180.0
+
+
+# --------------------------------------------------------------------------------------------
+# autopilot
+
+
+def null_step(guess: Any, phi_deg: float, xi_deg: float, s_now: float) -> float:
+    """Newton step (deg) on the horizontal circle that brings S (nT) to zero.
+
+    dS/dphi = c F cos I (sin(xi+eps) sin(D-phi) - delta cos(D-phi)) per radian (model of
+    PHYSICS.md, D and phi entering only through D - phi); ``guess`` a FieldGuess.
+    """
+    D, inc = math.radians(guess.D), math.radians(guess.I)
+    xe = math.radians(xi_deg + guess.epsilon)
+    x = D - math.radians(phi_deg)
+    dl = math.radians(guess.delta)
+    slope = guess.sensor_sign * guess.F * math.cos(inc) * (math.sin(xe) * math.sin(x) - dl * math.cos(x))
+    if abs(slope) < 1.0:
+        return 0.0
+    return -math.degrees(s_now / slope)
+
+
+def null_step_v(guess: Any, phi_deg: float, xi_deg: float, s_now: float) -> float:
+    """Newton step (deg) on the vertical circle that brings S to zero (conventional I)."""
+    D, inc = math.radians(guess.D), math.radians(guess.I)
+    xe = math.radians(xi_deg + guess.epsilon)
+    x = D - math.radians(phi_deg)
+    ci, si = math.cos(inc), math.sin(inc)
+    slope = guess.sensor_sign * guess.F * (si * math.sin(xe) + ci * math.cos(xe) * math.cos(x))
+    if abs(slope) < 1.0:
+        return 0.0
+    return -math.degrees(s_now / slope)
+
+
+class Autopilot:
+    """Drives :class:`diflux.ui.app.DifluxApp` through a Textual pilot, key by key.
+
+    ``tolerance`` (nT): S is nulled to within it before the reading is taken; ``settle`` (s):
+    wait after a turn before trusting S; ``log`` collects what it did (for the report/tests).
+    ``stop_after`` (readings): stop pressing keys after that many readings (for kill tests).
+    """
+
+    def __init__(self, tolerance: float = 3.0, settle: float = 0.3, max_iter: int = 4,
+                 stop_after: int | None = None, timeout: float = 120.0) -> None:  # fmt: skip
+        self.tolerance = tolerance
+        self.settle = settle
+        self.max_iter = max_iter
+        self.stop_after = stop_after
+        self.timeout = timeout
+        self.log: list[str] = []
+
+    async def run(self, pilot) -> None:
+        app = pilot.app
+        t_end = time.monotonic() + self.timeout
+        await pilot.pause()
+        from diflux.ui.setup_screen import SetupScreen
+
+        if isinstance(app.screen, SetupScreen):
+            await pilot.press("f10")
+            await self._wait(pilot, lambda: app.measurement.scheme is not None, 10.0)
+        await self._wait(pilot, lambda: app.screen.query("#theo"), 10.0)
+        while time.monotonic() < t_end:
+            m = app.measurement
+            screen = app.screen
+            if self.stop_after is not None and len(m.readings) >= self.stop_after:
+                self.log.append("stopping as asked")
+                while True:  # keep the app alive until killed
+                    await asyncio.sleep(0.5)
+            await self._wait(pilot, lambda s=screen: s.solved_token == s.token, 10.0)
+            sol = screen.solution
+            if sol is not None and sol.ok:
+                todo = [rid for rid in sol.flagged if rid not in m.pending_redos]
+                if todo:
+                    self.log.append(f"redo {todo[0]}")
+                    await pilot.press("f3")
+                    await pilot.pause()
+                    continue
+            step = m.next_step()
+            if step.kind == "done":
+                await pilot.press("f10")
+                from diflux.ui.summary_screen import SummaryScreen
+
+                await self._wait(pilot, lambda: isinstance(app.screen, SummaryScreen), 60.0)
+                self.log.append("finished")
+                return
+            if step.kind == "mark":
+                await self._mark(pilot, step)
+            else:
+                await self._reading(pilot, step)
+        raise TimeoutError("autopilot: the session did not finish in time")
+
+    async def _wait(self, pilot, cond, timeout: float) -> None:
+        t_end = time.monotonic() + timeout
+        while not cond():
+            if time.monotonic() > t_end:
+                raise TimeoutError("autopilot: the UI did not respond in time")
+            await asyncio.sleep(0.02)
+        await pilot.pause()
+
+    async def _goto(self, pilot, hz: float, v: float) -> None:
+        app = pilot.app
+        screen = app.screen
+        await pilot.press("g")
+        await self._wait(pilot, lambda: app.screen is not screen, 5.0)
+        from textual import events
+        from textual.widgets import Input
+
+        box = app.screen.query_one(Input)
+        box.value = ""
+        box.post_message(events.Paste(f"{hz % 360.0:.4f} {v % 360.0:.4f}"))  # as a terminal paste
+        await pilot.pause()
+        await pilot.press("enter")
+        await self._wait(pilot, lambda: app.screen is screen, 5.0)
+
+    async def _take(self, pilot) -> None:
+        app = pilot.app
+        n, nm = len(app.measurement.readings), len(app.measurement.marks)
+        await pilot.press("enter")
+        await self._wait(
+            pilot,
+            lambda: (
+                len(app.measurement.readings) > n
+                or len(app.measurement.marks) > nm
+                or "refused" in str(app.screen.query_one("#message").render())
+            ),
+            10.0,
+        )
+
+    async def _mark(self, pilot, step: Step) -> None:
+        app = pilot.app
+        face_right = len(app.measurement.marks_in(step.phase)) % 2 == 1
+        pose = app.backend.theodolite.pose()
+        if (pose.v % 360 >= 180) != face_right:
+            await pilot.press("t")  # transit to the other face
+        await pilot.press("m")
+        await pilot.pause()
+        self.log.append(f"mark {step.phase}")
+        await self._take(pilot)
+
+    async def _reading(self, pilot, step: Step) -> None:
+        app = pilot.app
+        m = app.measurement
+        screen = app.screen
+        sol = screen.solution.result if screen.solution and screen.solution.ok else None
+        pred = m.prediction(step.position, sol)
+        guess = m.guess(sol)
+        pos = m.position(step.position)
+        if pred is None or pred.hz is None or guess is None:
+            self.log.append(f"skip {pos.label}: no prediction")
+            await pilot.press("f4")
+            return
+        hz, v = pred.hz, pred.xi
+        await self._goto(pilot, hz, v)
+        for _ in range(self.max_iter):
+            s = await self._settled_s(pilot)
+            if s is None:
+                break
+            if abs(s) <= self.tolerance:
+                break
+            phi = (hz - m.hz_mark_left() + m.config.mark_azimuth) % 360.0
+            if pos.adjust == "hz":
+                hz = (hz + null_step(guess, phi, v, s)) % 360.0
+            else:
+                v = (v + null_step_v(guess, phi, v, s)) % 360.0
+            await self._goto(pilot, hz, v)
+        await self._settled_s(pilot, min_wait=m.config.capture_window + 0.1)
+        self.log.append(f"take {pos.label}")
+        await self._take(pilot)
+
+    async def _settled_s(self, pilot, min_wait: float | None = None) -> float | None:
+        """S (nT) once the reading has settled after the last turn (mean of the newest samples)."""
+        be = pilot.app.backend
+        await asyncio.sleep(self.settle if min_wait is None else min_wait)
+        last = None
+        for _ in range(20):
+            now = be.now()
+            samples = be.window("fluxgate", now - 0.25, now)
+            if len(samples) >= 2:
+                mean = sum(x.values["s"] for x in samples) / len(samples)
+                if last is not None and abs(mean - last) < max(0.5, 0.02 * abs(mean)):
+                    return mean
+                last = mean
+            await asyncio.sleep(0.1)
+        return last

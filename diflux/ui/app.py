@@ -1,0 +1,159 @@
+"""The diflux Textual app: set-up, guided measurement, summary.
+
+The app owns the :class:`~diflux.measurement.Measurement`, the :class:`~diflux.journal.Journal`
+and the injected :class:`~diflux.ui.backend.InstrumentBackend`.  :meth:`DifluxApp.record` is the
+only way state changes: the event is appended to the journal (fsync) and only then applied.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from textual import work
+from textual.app import App
+from textual.message import Message
+
+from diflux.errors import DifluxError
+from diflux.journal import Journal
+from diflux.measurement import Measurement, SessionConfig, Solution, solve
+from diflux.ui.backend import InstrumentBackend
+from diflux.ui.measure_screen import MeasureScreen
+from diflux.ui.setup_screen import SetupScreen
+from diflux.ui.summary_screen import SummaryScreen
+
+
+class Finished(Message):
+    """The final evaluation and the files are written."""
+
+    def __init__(self, solution: Solution, paths: dict[str, Path], score: dict | None,
+                 error: str = "") -> None:  # fmt: skip
+        super().__init__()
+        self.solution, self.paths, self.score, self.error = solution, paths, score, error
+
+
+class DifluxApp(App):
+    """Guided DI-flux measurement (``diflux measure``) and training (``diflux train``).
+
+    ``measurement`` is a resumed session (its journal already open in ``journal``) or None for
+    a new one, which starts on the set-up screen with ``config`` / ``scheme_name`` / ``alpha``.
+    ``training`` (a :class:`diflux.training.Trainer`) adds blunders and the score.
+    """
+
+    CSS_PATH = "diflux.tcss"
+    TITLE = "diflux"
+
+    def __init__(
+        self,
+        backend: InstrumentBackend,
+        journal: Journal,
+        out_dir: str | Path,
+        *,
+        measurement: Measurement | None = None,
+        config: SessionConfig | None = None,
+        scheme_name: str = "adjust-s",
+        alpha: float | None = None,
+        training: Any = None,
+        resume_warnings: list[str] | None = None,
+    ) -> None:
+        super().__init__()
+        self.backend = backend
+        self.journal = journal
+        self.out_dir = Path(out_dir)
+        self.measurement = measurement or Measurement()
+        self.resumed = measurement is not None and measurement.scheme is not None
+        self.setup_config = config or SessionConfig()
+        self.scheme_name = scheme_name
+        self.alpha = alpha
+        self.training = training
+        self.resume_warnings = list(resume_warnings or [])
+        self.outputs: dict[str, Path] = {}
+        self.final: Solution | None = None
+        self.score: dict | None = None
+        self.exit_code = 0
+
+    # -- life cycle ------------------------------------------------------------------------------
+
+    def on_mount(self) -> None:
+        self.backend.start()
+        if self.resumed:
+            self.push_screen(MeasureScreen())
+            for w in self.resume_warnings:
+                self.notify(w, severity="warning", timeout=8)
+            n = len(self.measurement.readings)
+            self.notify(f"resumed: {n} readings, {len(self.measurement.marks)} mark readings")
+            if self.measurement.finished:
+                self.finish_session()
+        else:
+            self.push_screen(SetupScreen(self.setup_config, self.scheme_name, self.alpha))
+
+    def on_unmount(self) -> None:
+        self.backend.stop()
+        self.journal.close()
+
+    def on_setup_screen_start(self, msg: SetupScreen.Start) -> None:
+        training = self.training.journal_info() if self.training is not None else None
+        if self.record(self.measurement.session_event(msg.config, msg.scheme, training)):
+            self.switch_screen(MeasureScreen())
+
+    # -- the one way to change state ----------------------------------------------------------------
+
+    def record(self, event: dict[str, Any]) -> bool:
+        """Journal ``event`` (fsync), then apply it.  False (with a message) when the disk
+        refused it: nothing is applied that is not on disk."""
+        try:
+            self.journal.append(event)
+        except DifluxError as err:
+            self.notify(str(err), severity="error", timeout=10)
+            return False
+        self.measurement.apply(event)
+        return True
+
+    def note_status(self, status: dict[str, tuple[str, str]]) -> None:
+        """Journal instrument status changes."""
+        known = self.measurement.statuses
+        for name, (state, reason) in status.items():
+            if known.get(name, (None, None))[0] != state:
+                self.record({"type": "status", "instrument": name, "state": state, "reason": reason})
+
+    def sight_mark(self, face: str) -> float | None:
+        """Horizontal reading on the mark (virtual theodolite only), degrees."""
+        th = self.backend.theodolite
+        fn = getattr(th, "hz_for_azimuth", None)
+        az = getattr(th, "mark_azimuth", None)
+        if fn is None or az is None:
+            return None
+        return float(fn(az, face))
+
+    # -- end of session -------------------------------------------------------------------------------
+
+    def finish_session(self) -> None:
+        if not self.measurement.finished and not self.record({"type": "finish"}):
+            return
+        self.notify("finishing: evaluating and writing the report ...")
+        self.finish_worker()
+
+    @work(thread=True, exclusive=True, group="finish")
+    def finish_worker(self) -> None:
+        from diflux.report_md import write_outputs
+
+        m = self.measurement
+        sol = solve(m)
+        score = self.training.score(m, sol) if self.training is not None else None
+        try:
+            paths = write_outputs(m, sol, self.out_dir, score)
+        except (DifluxError, OSError) as err:
+            self.post_message(Finished(sol, {}, score, f"cannot write the outputs: {err}"))
+            return
+        self.post_message(Finished(sol, paths, score))
+
+    def on_finished(self, msg: Finished) -> None:
+        self.final = msg.solution
+        self.outputs = msg.paths
+        self.score = msg.score
+        if msg.error:
+            self.notify(msg.error, severity="error", timeout=15)
+            self.exit_code = 2
+        paths = dict(msg.paths)
+        paths["journal"] = self.journal.path
+        self.push_screen(SummaryScreen(self.measurement, msg.solution, paths, msg.score))

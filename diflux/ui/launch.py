@@ -1,0 +1,135 @@
+"""Building and running the app for ``diflux measure`` and ``diflux train``.
+
+Backends: the simulated set-up (``diflux.sim.setup.SimulatedSetup``: instruments on ptys and
+Modbus TCP read through the real drivers by an ``AcquisitionHub``, plus the virtual theodolite),
+a hub on a user's instruments file, or no instruments (manual S).
+"""
+
+from __future__ import annotations
+
+import math
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from diflux.errors import InputError
+from diflux.journal import Journal, read_journal
+from diflux.measurement import Measurement, SessionConfig
+from diflux.ui.backend import HubBackend, InstrumentBackend, ManualBackend
+
+
+def station_mapping(st: Any) -> dict[str, Any]:
+    """The session file's station entry from a ``StationProfile``."""
+    return {
+        "code": st.code,
+        "latitude": float(st.latitude),
+        "longitude": float(st.longitude),
+        "elevation": float(st.elevation),
+    }
+
+
+def expected_from_igrf(st: Any, when: datetime | None = None) -> dict[str, float]:
+    """Expected D, I (deg) and F (nT) at a station from IGRF (empty when IGRF fails)."""
+    from diflux.expected import igrf_field
+
+    day = (when or datetime.now(UTC)).date().isoformat()
+    try:
+        D, inc, F = igrf_field(float(st.latitude), float(st.longitude), float(st.elevation), day)
+    except Exception:  # noqa: BLE001 - IGRF out of its validity: no prediction, still usable
+        return {}
+    return {"D": round(D, 2), "I": round(inc, 2), "F": round(F, 0)}
+
+
+def config_for_station(st: Any, pillar: str | None = None, **kw: Any) -> SessionConfig:
+    """A session configuration for a station profile: its first mark seen from the pillar."""
+    pillar = pillar or next(iter(st.pillars), "")
+    mark = next((mk for mk in st.marks.values() if mk.pillar == pillar), None)
+    if mark is None and st.marks:
+        mark = next(iter(st.marks.values()))
+    pd = st.pillars.get(pillar)
+    cfg = SessionConfig(
+        station=station_mapping(st),
+        expected_field=expected_from_igrf(st),
+        mark_azimuth=mark.azimuth if mark is not None else None,
+        pillar=pillar,
+        pillar_difference=pd.f_difference if pd is not None else 0.0,
+    )
+    for k, v in kw.items():
+        setattr(cfg, k, v)
+    return cfg
+
+
+def simulated_backend(**sim_kw: Any) -> tuple[HubBackend, Any]:
+    """Start a ``SimulatedSetup`` and a hub reading it through the drivers."""
+    from diflux.drivers.hub import AcquisitionHub
+    from diflux.sim.setup import SimulatedSetup
+
+    sim = SimulatedSetup(**sim_kw).start()
+    try:
+        hub = AcquisitionHub(sim.instruments_config())
+    except BaseException:
+        sim.stop()
+        raise
+    names = {"fluxgate": "fluxgate", "variometer": "variometer", "scalar": "scalar"}
+    return HubBackend(hub, names, theodolite=sim.theodolite, owned=[sim]), sim
+
+
+def hub_backend(instruments: str | Path) -> HubBackend:
+    """A hub on the user's instruments file (no theodolite: the observer turns a real one)."""
+    from diflux.drivers.hub import AcquisitionHub
+
+    return HubBackend(AcquisitionHub(str(instruments)))
+
+
+def manual_backend() -> InstrumentBackend:
+    return ManualBackend()
+
+
+def open_journal(out_dir: Path, resume: str | None) -> tuple[Journal, Measurement | None, list[str]]:
+    """A new journal in ``out_dir`` or the resumed one (with its replayed measurement)."""
+    if resume is None:
+        return Journal.create(out_dir / "journal.jsonl"), None, []
+    read_journal(resume)  # clear message when it is not a journal at all
+    journal, contents = Journal.resume(resume)
+    m = Measurement.from_events(contents.events)
+    if m.scheme is None:
+        journal.close()
+        raise InputError("the journal has no session settings yet: start a new session", resume)
+    return journal, m, contents.warnings
+
+
+def default_out_dir(prefix: str) -> Path:
+    return Path(f"diflux-{prefix}-{datetime.now(UTC):%Y%m%dT%H%M%S}")
+
+
+def run_app(app: Any, autopilot: Any = None, headless: bool = False) -> int:
+    """Run the app (``autopilot``: an object with ``async run(pilot)``; implies headless)."""
+    if autopilot is not None:
+
+        async def drive(pilot) -> None:
+            try:
+                await autopilot.run(pilot)
+            except Exception as err:  # noqa: BLE001 - report, exit non-zero
+                app.autopilot_error = f"{type(err).__name__}: {err}"
+            app.exit()
+
+        app.run(headless=True, size=(80, 24), auto_pilot=drive)
+        err = getattr(app, "autopilot_error", None)
+        if err:
+            raise InputError(err, source="autopilot")
+    else:
+        app.run(headless=headless)
+    return int(getattr(app, "exit_code", 0))
+
+
+def field_tuple(text: str | None) -> tuple[float, float, float] | None:
+    """``"D,I,F"`` (deg, deg, nT) to a tuple."""
+    if not text:
+        return None
+    try:
+        D, inc, F = (float(x) for x in text.split(","))
+    except ValueError:
+        raise InputError(f"{text!r} must be D,I,F (degrees, degrees, nT)", source="--field") from None
+    if not (-90 <= inc <= 90 and 10000 <= F <= 120000 and math.isfinite(D)):
+        raise InputError(f"{text!r}: I must be within +-90 deg, F 10000..120000 nT", "--field")
+    return D, inc, F

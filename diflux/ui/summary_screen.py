@@ -1,0 +1,71 @@
+"""End of session: absolutes, base values, quality verdict, training score, files written."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import VerticalScroll
+from textual.screen import Screen
+from textual.widgets import Footer, Header, Static
+
+from diflux.measurement import Measurement, Solution, quality_verdict
+from diflux.ui.widgets import fmt_angle, solution_text
+
+
+def summary_text(m: Measurement, sol: Solution, paths: dict[str, Path],
+                 score: dict | None) -> str:  # fmt: skip
+    """Plain text (Rich markup) of the summary."""
+    lines = [f"[b]Session {m.config.station} finished[/b]  verdict: {quality_verdict(sol)}", ""]
+    if sol.ok:
+        r = sol.result
+        std = r.get("std") or {}
+        lines.append(solution_text(r, ""))
+        lines.append(
+            f"H {r['H']:.1f} \u00b1{(std.get('H') or 0):.1f} nT   "
+            f"Z {r['Z']:.1f} \u00b1{(std.get('Z') or 0):.1f} nT"
+        )
+        bl = r.get("baseline")
+        if bl and bl.get("orientation") == "HEZ":
+            bs = bl.get("std") or {}
+            lines.append(
+                f"base values: HB {bl['H']:.2f} \u00b1{(bs.get('H') or 0):.2f} nT  "
+                f"DB {fmt_angle(bl['D'], bs.get('D'))}  ZB {bl['Z']:.2f} \u00b1{(bs.get('Z') or 0):.2f} nT"
+            )
+        elif bl:
+            lines.append("base values: " + "  ".join(f"{k}B {bl[k]:.2f} nT" for k in "XYZ"))
+        else:
+            lines.append("base values: no variometer data")
+        for w in r.get("warnings") or []:
+            lines.append(f"[yellow]warning:[/] {w}")
+    else:
+        lines.append(f"[b red]no solution:[/] {sol.message}")
+    if score:
+        lines += ["", "[b]Training score[/b]"]
+        lines += [f"  {k}: {v}" for k, v in score.items()]
+    lines += ["", "[b]Files[/b]"] + [f"  {k}: {p}" for k, p in paths.items()]
+    return "\n".join(lines)
+
+
+class SummaryScreen(Screen):
+    """Shown after F10; Escape goes back to the measurement, q quits."""
+
+    BINDINGS = [
+        Binding("q", "app.quit", "Quit"),
+        Binding("escape", "back", "Back"),
+    ]
+
+    def __init__(self, m: Measurement, sol: Solution, paths: dict[str, Path],
+                 score: dict | None) -> None:  # fmt: skip
+        super().__init__()
+        self.text = summary_text(m, sol, paths, score)
+
+    def compose(self) -> ComposeResult:
+        yield Header()
+        with VerticalScroll():
+            yield Static(self.text, id="summary")
+        yield Footer()
+
+    def action_back(self) -> None:
+        self.app.pop_screen()
