@@ -16,6 +16,7 @@ import time
 import numpy as np
 
 from diflux import evaluate, solver
+from diflux.many import default_workers
 from diflux.model import field_unit_vector
 from diflux.synth import Truth, random_truth, simulate_readings, simulate_session
 
@@ -53,7 +54,7 @@ def bench_single(repeats: int) -> dict:
     }
 
 
-def bench_suite(n: int, seed: int = 2026) -> dict:
+def bench_suite(n: int, seed: int = 2026, workers: int = 1) -> dict:
     rng = np.random.default_rng(seed)
     cases = []
     for k in range(n):
@@ -89,9 +90,10 @@ def main() -> None:
     print(
         f"one 16-reading evaluate() of a session mapping with variometer: median {single['evaluate_median_ms']:.2f} ms"
     )
-    s = bench_suite(args.sessions)
-    print(f"{s['sessions']} random-geometry sessions solved in {s['total_s']:.2f} s "
-          f"({s['per_session_ms']:.3f} ms each; target <= 5 s)")  # fmt: skip
+    for workers in (1, default_workers()):
+        s = bench_suite(args.sessions, workers=workers)
+        print(f"{s['sessions']} random-geometry sessions solved in {s['total_s']:.2f} s on {workers} "
+              f"process(es) ({s['per_session_ms']:.3f} ms each; target <= 5 s)")  # fmt: skip
     print(
         f"converged: {s['converged_pct']:.2f} % (target >= 99.9 %); D and I within 6 sigma: {s['within_6sigma_pct']:.2f} %"
     )

@@ -37,6 +37,7 @@ class EvaluationResult:
     session: Session
     solve: SolveResult
     F0: float = float("nan")
+    F0_std: float = float("nan")  # nT, standard error of F at the reference time (NaN: unknown)
     baseline: BaseValues | None = None
     baseline_std: tuple[float, float, float] | None = None
     warnings: list[str] = field(default_factory=list)
@@ -80,9 +81,11 @@ class EvaluationResult:
         return self.F0 * math.sin(self.solve.p[1])
 
     def std_HZ(self) -> tuple[float, float]:
-        """Standard errors of H and Z (nT) from that of I (F taken as exact)."""
+        """Standard errors of H and Z (nT) from those of I and F (F's counted where known)."""
         sI = self.solve.std[1]
-        return abs(self.Z) * sI, abs(self.H) * sI
+        sF = self.F0_std if math.isfinite(self.F0_std) else 0.0
+        cI, sinI = math.cos(self.solve.p[1]), math.sin(self.solve.p[1])
+        return math.hypot(self.Z * sI, cI * sF), math.hypot(self.H * sI, sinI * sF)
 
     def as_dict(self) -> dict[str, Any]:
         s, r = self.session, self.solve
@@ -110,6 +113,7 @@ class EvaluationResult:
                 "delta": _f(np.degrees(sd[2])),
                 "epsilon": _f(np.degrees(sd[3])),
                 "s_offset": _f(sd[4]),
+                "F": _f(self.F0_std),
                 "H": _f(sH),
                 "Z": _f(sZ),
             },
@@ -221,7 +225,7 @@ def evaluate(
         scalar_v = _scalar_variometer(sess, warnings)
 
     I_guess = (exp[1] if exp is not None else 60.0) * RAD
-    F_read, F0 = _carry_f(sess, None, vr, v0, scalar_v, I_guess, warnings)
+    F_read, F0, F0_std = _carry_f(sess, None, vr, v0, scalar_v, I_guess, warnings)
 
     problem = Problem(
         phi, xi, sess.s, F_read, float(sess.sensor_sign), meridian=sess.meridian, apriori=apriori
@@ -234,7 +238,7 @@ def evaluate(
             bv = base_values(var.orientation, res.p[0], res.p[1], F0, v0)
             D_r, I_r, B_r = field_from_variometer(bv, vr)
             D_0, I_0, B_0 = field_from_variometer(bv, v0[None, :])
-            F_read, F0 = _carry_f(sess, bv, vr, v0, scalar_v, res.p[1], warnings)
+            F_read, F0, F0_std = _carry_f(sess, bv, vr, v0, scalar_v, res.p[1], warnings)
             problem = Problem(
                 phi, xi, sess.s, F_read, float(sess.sensor_sign),
                 dD=D_r - D_0[0], dI=I_r - I_0[0], meridian=sess.meridian, apriori=apriori,
@@ -252,6 +256,7 @@ def evaluate(
         sess,
         res,
         F0=F0,
+        F0_std=F0_std,
         warnings=warnings,
         F_readings=F_read,
         expected=exp,
@@ -264,9 +269,10 @@ def evaluate(
         if bv is not None:
             result.baseline = bv
             Jb = base_value_jacobian(var.orientation, res.p[0], res.p[1], F0, v0)
-            cov = res.cov[:2, :2]
-            Jdi = Jb[:, :2]
-            result.baseline_std = tuple(np.sqrt(np.abs(np.diag(Jdi @ cov @ Jdi.T))))
+            cov = np.zeros((3, 3))
+            cov[:2, :2] = res.cov[:2, :2]
+            cov[2, 2] = F0_std**2 if math.isfinite(F0_std) else 0.0
+            result.baseline_std = tuple(np.sqrt(np.abs(np.diag(Jb @ cov @ Jb.T))))
         result.conventional = conventional.cross_check(problem, res, F_read)
         rejected = [i for i in range(sess.n) if res.reasons[i].startswith("outlier")]
         for i in rejected:
@@ -297,8 +303,9 @@ def _carry_f(
     scalar_v: np.ndarray | None,
     I: float,  # noqa: E741
     warnings: list[str],
-) -> tuple[np.ndarray, float]:
-    """F (nT) at each reading (N,) and at the reference time, incl. the pillar difference.
+) -> tuple[np.ndarray, float, float]:
+    """F (nT) at each reading (N,) and at the reference time, incl. the pillar difference, and
+    the standard error of the latter (NaN when unknown: constant F, or no variometer).
 
     With variometer data the scalar (or constant) F is carried to each time by the change of the
     field's magnitude seen by the variometer; without, the scalar series is interpolated.
@@ -320,10 +327,12 @@ def _carry_f(
         if scalar_v is not None:
             m_s = magnitude(scalar_v)
             # F at the reference time from every scalar sample, then carried to the readings
-            F0 = float(np.mean(sess.scalar_f - m_s)) + m_ref + dfp
+            at_ref = sess.scalar_f - m_s
+            F0 = float(np.mean(at_ref)) + m_ref + dfp
+            F0_std = float(np.std(at_ref, ddof=1) / np.sqrt(at_ref.size)) if at_ref.size > 1 else math.nan
         else:
-            F0 = sess.field_f + dfp
-        return F0 + (m_read - m_ref), F0
+            F0, F0_std = sess.field_f + dfp, math.nan
+        return F0 + (m_read - m_ref), F0, F0_std
     if sess.scalar_t is not None:
         ts, fs = sess.scalar_t, sess.scalar_f
         if ts.size == 1:
@@ -337,8 +346,8 @@ def _carry_f(
                 "(no variometer data to carry it)"
             )
         F0 = float(np.interp(sess.reference_time, ts, fs))
-        return F + dfp, F0 + dfp
-    return np.full(n, sess.field_f + dfp), sess.field_f + dfp
+        return F + dfp, F0 + dfp, math.nan
+    return np.full(n, sess.field_f + dfp), sess.field_f + dfp, math.nan
 
 
 def _check_expected(result: EvaluationResult, exp, src: str, warnings: list[str]) -> None:

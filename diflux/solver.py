@@ -119,7 +119,7 @@ class Problem:
 class _Rows:
     """Readings of one solve, gathered; evaluates the model, residual rows and Jacobian."""
 
-    __slots__ = ("phi", "xi", "s", "cF", "dD", "dI", "mer", "k", "ap")
+    __slots__ = ("phi", "xi", "s", "cF", "dD", "dI", "mer", "has_mer", "k", "ap")
 
     def __init__(self, pr: Problem, idx: np.ndarray):
         self.phi = pr.phi[idx]
@@ -129,25 +129,31 @@ class _Rows:
         self.dD = pr.dD[idx]
         self.dI = pr.dI[idx]
         self.mer = pr._mer[idx]
+        self.has_mer = bool(self.mer.any())
         self.k = len(idx)
         self.ap = pr.apriori.rows()
 
     def model(self, p: np.ndarray, jac: bool = False):
         D0, I0, delta, eps, s_off = p
-        dphi = D0 - self.mer * meridian_azimuth(D0, I0) + self.dD - self.phi
-        I = I0 + self.dI  # noqa: E741
-        xe = self.xi + eps
+        ang = np.empty((3, self.k))  # I, xi + eps, D - phi of each reading: one sin, one cos
+        np.add(self.dI, I0, out=ang[0])
+        np.add(self.xi, eps, out=ang[1])
+        np.subtract(self.dD, self.phi, out=ang[2])
+        ang[2] += D0
+        if self.has_mer:
+            ang[2] -= self.mer * meridian_azimuth(D0, I0)
+        (sI, sx, sd), (cI, cx, cd) = np.sin(ang), np.cos(ang)
         cF = self.cF
-        sI, cI = np.sin(I), np.cos(I)
-        sx, cx = np.sin(xe), np.cos(xe)
-        cd, sd = np.cos(dphi), np.sin(dphi)
         cFcI = cF * cI
-        model = cFcI * (sx * cd + delta * sd) - cF * sI * cx + s_off
+        a = sx * cd + delta * sd
+        model = cFcI * a - cF * sI * cx + s_off
         if not jac:
             return model
         Jt = np.empty((N_PARAMS, self.k))  # filled by rows, returned transposed (a view)
-        Jt[0] = cFcI * (delta * cd - sx * sd) * (1.0 - self.mer)
-        Jt[1] = -cF * (cI * cx + sI * (sx * cd + delta * sd))
+        Jt[0] = cFcI * (delta * cd - sx * sd)
+        if self.has_mer:
+            Jt[0] *= 1.0 - self.mer
+        Jt[1] = -cF * (cI * cx + sI * a)
         Jt[2] = cFcI * sd
         Jt[3] = cF * sI * sx + cFcI * cx * cd
         Jt[4] = 1.0
@@ -401,6 +407,8 @@ def _fit(
         sig = new_sig
         if done:
             break
+    if not sub.ap:
+        return p, cost, total_it, conv, sig
     r_read = sub.s - sub.model(p)
     return p, float(r_read @ r_read), total_it, conv, sig
 
@@ -482,10 +490,14 @@ def fit_direction(
     total_it = 0
     for n_try, (lin_cost, start) in enumerate(lin):
         if n_try == 1:
-            # the other sense: ruled out by its linear stage, or after two Gauss-Newton steps
-            # (quadratic convergence from the linear stage) when it is still far worse
+            # the other sense: ruled out when the linear stage already preferred the first clearly
+            # and the expected field agrees, or by its linear stage alone, or after two
+            # Gauss-Newton steps (quadratic convergence from the linear stage) still far worse
             sigma2 = max(fits[0][0] / dof, 0.05**2)
-            if lin_cost - fits[0][0] > 100.0 * sigma2 * max(1.0, np.sqrt(dof)):
+            agrees = (
+                expected_b is not None and field_unit_vector(fits[0][1][0], fits[0][1][1]) @ expected_b > 0
+            )
+            if (agrees and gap > 25.0) or lin_cost - fits[0][0] > 100.0 * sigma2 * max(1.0, np.sqrt(dof)):
                 fits.append((lin_cost, start, False))
                 break
             pb, cb, itb, convb, _ = _fit(problem, start, idx, max_iter=2)
