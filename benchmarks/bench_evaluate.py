@@ -88,14 +88,16 @@ def main() -> None:
         f"one 16-reading solve with covariance: median {single['solve_median_ms']:.3f} ms (target <= 0.5 ms)"
     )
     print(
-        f"one 16-reading evaluate() of a session mapping with variometer: median {single['evaluate_median_ms']:.2f} ms"
+        "one 16-reading evaluate() of a session mapping with variometer: "
+        f"median {single['evaluate_median_ms']:.2f} ms"
     )
     for workers in (1, default_workers()):
         s = bench_suite(args.sessions, workers=workers)
         print(f"{s['sessions']} random-geometry sessions solved in {s['total_s']:.2f} s on {workers} "
               f"process(es) ({s['per_session_ms']:.3f} ms each; target <= 5 s)")  # fmt: skip
     print(
-        f"converged: {s['converged_pct']:.2f} % (target >= 99.9 %); D and I within 6 sigma: {s['within_6sigma_pct']:.2f} %"
+        f"converged: {s['converged_pct']:.2f} % (target >= 99.9 %); "
+        f"D and I within 6 sigma: {s['within_6sigma_pct']:.2f} %"
     )
 
 

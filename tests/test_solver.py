@@ -48,7 +48,8 @@ def test_high_latitude_with_large_collimation_converges():
     """I = 81 deg, eps = 4': plain Gauss-Newton from zero collimation is known to go astray."""
     rng = np.random.default_rng(81)
     for k in range(40):
-        tr = Truth(D=19.4, I=81.0, F=57570.0, delta=rng.uniform(-4, 4) / 60, epsilon=(4 if k % 2 else -4) / 60,
+        eps = (4 if k % 2 else -4) / 60
+        tr = Truth(D=19.4, I=81.0, F=57570.0, delta=rng.uniform(-4, 4) / 60, epsilon=eps,
                    s_offset=rng.uniform(-50, 50))  # fmt: skip
         for scheme in ("new", "conventional"):
             r = simulate_readings(tr, scheme, rng, noise=1.0)
