@@ -68,9 +68,8 @@ def test_scalar_at_other_times_and_pillar_difference():
     later = [s_ for s_ in samples if s_["time"] > t_last][:60]
     base = evaluate(sess).as_dict()
     sess2 = copy.deepcopy(sess)
-    sess2["scalar"] = {
-        "samples": [{"time": s_["time"], "f": f} for s_, f in zip(later, _true_f(later, tr, -3.5), strict=True)]
-    }
+    f_later = _true_f(later, tr, -3.5)
+    sess2["scalar"] = {"samples": [{"time": s_["time"], "f": f} for s_, f in zip(later, f_later, strict=True)]}
     sess2["pillar_difference"] = {"f": 3.5}
     d = evaluate(sess2).as_dict()
     assert d["F"] == pytest.approx(base["F"], abs=0.05)
