@@ -69,7 +69,9 @@ def test_scalar_at_other_times_and_pillar_difference():
     base = evaluate(sess).as_dict()
     sess2 = copy.deepcopy(sess)
     f_later = _true_f(later, tr, -3.5)
-    sess2["scalar"] = {"samples": [{"time": s_["time"], "f": f} for s_, f in zip(later, f_later, strict=True)]}
+    sess2["scalar"] = {
+        "samples": [{"time": s_["time"], "f": f} for s_, f in zip(later, f_later, strict=True)]
+    }
     sess2["pillar_difference"] = {"f": 3.5}
     d = evaluate(sess2).as_dict()
     assert d["F"] == pytest.approx(base["F"], abs=0.05)
