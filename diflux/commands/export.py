@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-HELP = "export sessions as INTERMAGNET BLV, a results CSV/JSON table, or MagPy DI files"
+HELP = "export sessions as INTERMAGNET BLV, a results CSV/JSON table, MagPy DI files or plots"
 DESCRIPTION = """\
 Evaluate diflux session files and write what an observatory delivers or exchanges.
 
@@ -21,6 +21,10 @@ FORMAT is one of
   json    the full evaluation result of every session (a JSON list).
   magpy   MagPy DI text files (only sessions that fit MagPy's 16/17-line layout); with
           several sessions -o names a directory.
+  plots   diagnostic PNGs with their data (JSON) into the directory -o (default plots/):
+          residuals against azimuth with a cos(2 phi) fit (magnetic theodolite), a normal
+          Q-Q plot with the Shapiro-Wilk test per session; with several sessions also the
+          collimation/offset history per instrument and the base values over time.
 
 Example:
   diflux export blv 2018/*.session.json --station WIC -o wic2018.blv
@@ -29,8 +33,8 @@ Example:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("format", metavar="FORMAT", choices=["blv", "csv", "json", "magpy"],
-                   help="blv, csv, json or magpy")  # fmt: skip
+    p.add_argument("format", metavar="FORMAT", choices=["blv", "csv", "json", "magpy", "plots"],
+                   help="blv, csv, json, magpy or plots")  # fmt: skip
     p.add_argument("sessions", metavar="SESSION", nargs="+", help="session files (JSON/YAML)")
     p.add_argument("-o", "--output", metavar="FILE", help="output file (default: stdout)")
     p.add_argument("--station", metavar="CODE", help="IAGA code for BLV (default: the sessions')")
@@ -102,7 +106,9 @@ def run(args: argparse.Namespace) -> int:
             continue
         results.append((p, res))
         rows.append(result_row(p, res))
-    if args.format == "blv":
+    if args.format == "plots":
+        _plots([(p, r) for p, r in results], out or Path("plots"))
+    elif args.format == "blv":
         from diflux.formats.blv import blv_from_results, format_blv  # noqa: PLC0415
 
         if not results:
@@ -134,3 +140,31 @@ def run(args: argparse.Namespace) -> int:
     if failures:
         print(f"diflux export: {failures} of {len(args.sessions)} sessions failed", file=sys.stderr)
     return 0 if not failures else 2
+
+
+def _plots(results: list[tuple[str, dict]], out: Path) -> None:
+    """Per-session residual plots and, for several sessions, the history plots (+ JSON)."""
+    from diflux import plots  # noqa: PLC0415
+    from diflux.session import load_session  # noqa: PLC0415
+
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for p, r in results:
+        stem = Path(p).name.split(".")[0]
+        data = {
+            "source": p,
+            "residual_azimuth": plots.residual_azimuth(r, out / f"{stem}_residuals.png", stem),
+            "normality": plots.residual_normality(r, out / f"{stem}_qq.png"),
+        }
+        (out / f"{stem}_plots.json").write_text(json.dumps(data, indent=1), encoding="utf-8")
+        raw = load_session(p).raw
+        inst = "/".join(str(raw.get(k)) for k in ("theodolite", "fluxgate") if raw.get(k))
+        rows.append({**r, "instrument": inst or "instrument"})
+    if len(rows) > 1:
+        rows.sort(key=lambda r: str(r.get("reference_time")))
+        hist = {
+            "instrument_history": plots.instrument_history(rows, out / "instrument_history.png"),
+            "baseline_history": plots.baseline_history(rows, out / "baseline_history.png"),
+        }
+        (out / "history.json").write_text(json.dumps(hist, indent=1), encoding="utf-8")
+    print(str(out))

@@ -1,0 +1,226 @@
+"""Diagnostic plots of evaluations (matplotlib, Agg backend): PNG files and their data.
+
+Every function returns the plotted data as a JSON-able dict and writes a PNG when ``path``
+is given:
+
+* :func:`residual_azimuth` residuals against the horizontal angle with a fitted
+  ``a + b cos 2phi + c sin 2phi`` term: a significant cos(2 phi) pattern points to a magnetic
+  theodolite (seed fig. 4b).
+* :func:`residual_normality` a normal Q-Q plot and the Shapiro-Wilk test of the residuals
+  (a good set is Gaussian at about +-2 nT, seed 4.1.1).
+* :func:`instrument_history` collimation (delta, epsilon) and fluxgate offset over time, per
+  instrument.
+* :func:`baseline_history` base values over time with their error bars (seed fig. 3b).
+
+Input rows are ``EvaluationResult.as_dict()`` mappings (plus ``instrument`` for the history).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["residual_azimuth", "residual_normality", "instrument_history", "baseline_history",
+           "fit_cos2phi"]  # fmt: skip
+
+
+def _plt():
+    import matplotlib  # noqa: PLC0415
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    return plt
+
+
+def _nan(x: Any) -> float:
+    return math.nan if x is None else float(x)
+
+
+def _finite(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+def fit_cos2phi(azimuth_deg: np.ndarray, residual: np.ndarray) -> dict:
+    """Least-squares ``r = a + b cos 2phi + c sin 2phi`` (nT; phi in degrees, shape (N,)).
+
+    Returns a, b, c, their standard errors, the amplitude sqrt(b^2 + c^2), its phase (deg) and
+    ``significant`` (amplitude above 3 standard errors); None values when N < 4.
+    """
+    phi = np.radians(np.asarray(azimuth_deg, dtype=float))
+    r = np.asarray(residual, dtype=float)
+    ok = np.isfinite(phi) & np.isfinite(r)
+    phi, r = phi[ok], r[ok]
+    out = {"a": None, "b": None, "c": None, "std": None, "amplitude": None, "phase": None,
+           "significant": False, "n": int(r.size)}  # fmt: skip
+    if r.size < 4:
+        return out
+    A = np.column_stack([np.ones_like(phi), np.cos(2 * phi), np.sin(2 * phi)])
+    coef, *_ = np.linalg.lstsq(A, r, rcond=None)
+    dof = max(r.size - 3, 1)
+    s2 = float(np.sum((r - A @ coef) ** 2) / dof)
+    try:
+        cov = s2 * np.linalg.inv(A.T @ A)
+        std = np.sqrt(np.clip(np.diag(cov), 0, None))
+    except np.linalg.LinAlgError:
+        std = np.full(3, np.nan)
+    a, b, c = (float(x) for x in coef)
+    amp = math.hypot(b, c)
+    amp_std = math.hypot(b * std[1], c * std[2]) / amp if amp > 0 else float(std[1])
+    out.update(a=a, b=b, c=c, std=[_finite(x) for x in std], amplitude=amp,
+               amplitude_std=_finite(amp_std), phase=math.degrees(0.5 * math.atan2(c, b)),
+               significant=bool(math.isfinite(amp_std) and amp > 3 * amp_std))  # fmt: skip
+    return out
+
+
+def _residual_arrays(result: Mapping) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rows = result.get("readings") or []
+    az = np.array([_nan(r.get("azimuth")) for r in rows])
+    res = np.array([_nan(r.get("residual")) for r in rows])
+    used = np.array([bool(r.get("used", True)) for r in rows], dtype=bool)
+    return az, res, used
+
+
+def residual_azimuth(result: Mapping, path: str | Path | None = None, title: str = "") -> dict:
+    """Residuals (nT) against the azimuth of the telescope (deg) with the cos(2 phi) fit."""
+    az, res, used = _residual_arrays(result)
+    fit = fit_cos2phi(az[used], res[used])
+    data = {"azimuth": [_finite(x) for x in az], "residual": [_finite(x) for x in res],
+            "used": used.tolist(), "fit": fit}  # fmt: skip
+    if path is not None:
+        plt = _plt()
+        fig, ax = plt.subplots(figsize=(6, 3.5), dpi=100)
+        ax.axhline(0, color="0.7", lw=0.8)
+        ax.plot(az[used] % 360, res[used], "o", label="used")
+        if (~used).any():
+            ax.plot(az[~used] % 360, res[~used], "x", color="C3", label="rejected")
+        if fit["a"] is not None:
+            x = np.linspace(0, 360, 361)
+            y = fit["a"] + fit["b"] * np.cos(np.radians(2 * x)) + fit["c"] * np.sin(np.radians(2 * x))
+            ax.plot(x, y, "-", color="C1",
+                    label=f"cos 2phi fit, amplitude {fit['amplitude']:.2f} nT"
+                          + (" (significant)" if fit["significant"] else ""))  # fmt: skip
+        ax.set_xlim(0, 360)
+        ax.set_xlabel("azimuth of the telescope (deg)")
+        ax.set_ylabel("residual (nT)")
+        ax.set_title(title or "Residuals against azimuth")
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(path)
+        plt.close(fig)
+    return data
+
+
+def residual_normality(result: Mapping, path: str | Path | None = None, title: str = "") -> dict:
+    """Normal Q-Q plot and Shapiro-Wilk test of the used residuals (nT)."""
+    from scipy import stats  # noqa: PLC0415
+
+    _, res, used = _residual_arrays(result)
+    r = res[used & np.isfinite(res)]
+    data: dict = {"n": int(r.size), "mean": None, "std": None, "shapiro_W": None,
+                  "shapiro_p": None, "gaussian": None}  # fmt: skip
+    if r.size >= 3:
+        data["mean"] = float(np.mean(r))
+        data["std"] = float(np.std(r, ddof=1))
+        if np.ptp(r) > 0:
+            w, p = stats.shapiro(r)
+            data.update(shapiro_W=float(w), shapiro_p=float(p), gaussian=bool(p > 0.05))
+    q = np.sort(r)
+    theo = stats.norm.ppf((np.arange(1, r.size + 1) - 0.5) / max(r.size, 1)) if r.size else q
+    data["qq"] = {"theoretical": theo.tolist(), "sample": q.tolist()}
+    if path is not None:
+        plt = _plt()
+        fig, ax = plt.subplots(figsize=(4, 4), dpi=100)
+        ax.plot(theo, q, "o")
+        if r.size >= 2:
+            ax.plot(theo, data["mean"] + data["std"] * theo, "-", color="C1")
+        ax.set_xlabel("normal quantile")
+        ax.set_ylabel("residual (nT)")
+        p = data["shapiro_p"]
+        ax.set_title(title or ("Q-Q plot" + (f", Shapiro-Wilk p = {p:.2f}" if p is not None else "")),
+                     fontsize=9)  # fmt: skip
+        fig.tight_layout()
+        fig.savefig(path)
+        plt.close(fig)
+    return data
+
+
+def _times(rows: Sequence[Mapping]) -> np.ndarray:
+    return np.array([np.datetime64(str(r.get("reference_time", "")).rstrip("Z"), "s")
+                     for r in rows])  # fmt: skip
+
+
+def instrument_history(rows: Sequence[Mapping], path: str | Path | None = None) -> dict:
+    """delta and epsilon (arcmin) and S offset (nT) over time, one series per ``instrument``."""
+    series: dict[str, dict] = {}
+    for r in rows:
+        if r.get("delta") is None:
+            continue
+        key = str(r.get("instrument") or "instrument")
+        d = series.setdefault(key, {"time": [], "delta": [], "epsilon": [], "s_offset": [],
+                                    "std_delta": [], "std_epsilon": [], "std_s_offset": []})  # fmt: skip
+        std = r.get("std") or {}
+        d["time"].append(str(r.get("reference_time")))
+        for k, f in (("delta", 60.0), ("epsilon", 60.0), ("s_offset", 1.0)):
+            d[k].append(_nan(r.get(k)) * f)
+            d[f"std_{k}"].append(_nan(std.get(k)) * f)
+    data = {"units": {"delta": "arcmin", "epsilon": "arcmin", "s_offset": "nT"}, "series": series}
+    if path is not None:
+        plt = _plt()
+        fig, axes = plt.subplots(3, 1, figsize=(7, 6), dpi=100, sharex=True)
+        for name, d in series.items():
+            t = _times([{"reference_time": x} for x in d["time"]]).astype("datetime64[s]").astype(object)
+            for ax, k, lab in zip(axes, ("delta", "epsilon", "s_offset"),
+                                  ("delta (')", "epsilon (')", "S offset (nT)"), strict=True):  # fmt: skip
+                ax.errorbar(t, d[k], yerr=np.nan_to_num(d[f"std_{k}"]), fmt="o-", ms=3, label=name)
+                ax.set_ylabel(lab)
+        axes[0].legend(fontsize=7)
+        axes[0].set_title("Instrument parameters over time")
+        fig.autofmt_xdate()
+        fig.tight_layout()
+        fig.savefig(path)
+        plt.close(fig)
+    for d in series.values():
+        for k in list(d):
+            if k != "time":
+                d[k] = [_finite(x) for x in d[k]]
+    return data
+
+
+def baseline_history(rows: Sequence[Mapping], path: str | Path | None = None) -> dict:
+    """Base values over time with their standard errors (D in arcmin), as seed fig. 3b."""
+    good = [r for r in rows if r.get("baseline")]
+    xyz = bool(good) and "X" in good[0]["baseline"]
+    keys = ("X", "Y", "Z") if xyz else ("H", "D", "Z")
+    scale = {"D": 60.0}
+    data: dict = {"orientation": "XYZ" if xyz else "HEZ", "time": [],
+                  "units": {k: ("arcmin" if k == "D" else "nT") for k in keys}}  # fmt: skip
+    for k in keys:
+        data[k], data[f"std_{k}"] = [], []
+    for r in good:
+        b = r["baseline"]
+        std = b.get("std") or {}
+        data["time"].append(str(r.get("reference_time")))
+        for k in keys:
+            data[k].append(_nan(b.get(k)) * scale.get(k, 1.0))
+            data[f"std_{k}"].append(_nan(std.get(k)) * scale.get(k, 1.0))
+    if path is not None:
+        plt = _plt()
+        fig, axes = plt.subplots(3, 1, figsize=(7, 6), dpi=100, sharex=True)
+        t = _times(good).astype("datetime64[s]").astype(object) if good else []
+        for ax, k in zip(axes, keys, strict=True):
+            ax.errorbar(t, data[k], yerr=np.nan_to_num(data[f"std_{k}"]), fmt="o", ms=3, capsize=2)
+            ax.set_ylabel(f"{k} base ({data['units'][k]})")
+        axes[0].set_title("Base values")
+        fig.autofmt_xdate()
+        fig.tight_layout()
+        fig.savefig(path)
+        plt.close(fig)
+    for k in keys:
+        data[k] = [_finite(x) for x in data[k]]
+        data[f"std_{k}"] = [_finite(x) for x in data[f"std_{k}"]]
+    return data
