@@ -22,8 +22,9 @@ def _need(p: Path) -> Path:
     return p
 
 
-def _web_json(session: dict, residuals: bool = True, mark_up_is_left: bool = True) -> str:
-    """The DED session written the way the web-absolutes service delivers it."""
+def _web_json(session: dict, residuals: bool = True, mark_up_is_left: bool = False) -> str:
+    """The DED session written the way the web-absolutes service delivers it (MarkUp = the
+    face-right mark readings, as in the USGS DED spreadsheets)."""
     var = {s["time"]: s for s in session["variometer"]["samples"]}
     sca = {s["time"]: s["f"] for s in session["scalar"]["samples"]}
     ms = []
@@ -72,7 +73,7 @@ def test_import_reproduces_the_session_evaluation():
 
 def test_mark_labels_the_other_way_round_are_swapped_with_a_warning():
     ded = json.loads(_need(DED).read_text())
-    [(s, warnings)] = parse_usgs_json(_web_json(ded, mark_up_is_left=False), "ded.json")
+    [(s, warnings)] = parse_usgs_json(_web_json(ded, mark_up_is_left=True), "ded.json")
     assert any("mark faces swapped" in w for w in warnings)
     assert s["mark"]["readings"] == ded["mark"]["readings"]
 

@@ -12,10 +12,11 @@ Measurement types: FirstMarkUp/Down, SecondMarkUp/Down, WestDown, EastDown, West
 (``angle`` = horizontal circle), Meridian (the horizontal circle set for inclination),
 SouthDown, NorthUp, SouthUp, NorthDown (``angle`` = vertical circle).  Angles in decimal
 degrees, times ISO 8601 or Unix seconds.  It is the null method: S = 0 unless a ``residual`` is
-given.  "Up"/"Down" is the sensor: Up = face left (v = 90), Down = face right (v = 270); the
-inclination readings sit at the meridian (NorthUp, SouthDown) or opposite it (SouthUp,
-NorthDown).  The mark faces follow the same convention and are checked against the expected
-field, which also decides the field's sense (all S = 0).
+given.  "Up"/"Down" of a reading is the sensor: Up = face left (v = 90), Down = face right
+(v = 270); the inclination readings sit at the meridian (NorthUp, SouthDown) or opposite it
+(SouthUp, NorthDown).  "MarkUp" readings are taken in face right (as in the USGS DED sets);
+the mark faces are checked against the expected field, which also decides the field's sense
+(all S = 0).
 """
 
 from __future__ import annotations
@@ -159,7 +160,7 @@ def _session(
             raise InputError(f"angle {angle} out of range", source=src, where=w)
         up = typ.endswith("Up")
         if typ in MARK_TYPES:
-            marks.append({"hz": angle % 360.0, "v": 90.0 if up else 270.0})
+            marks.append({"hz": angle % 360.0, "v": 270.0 if up else 90.0})  # up = face right
             continue
         if m.get("time") is None:
             raise InputError("measurement without time", source=src, where=w)

@@ -1,0 +1,218 @@
+"""USGS/DMI residual-method spreadsheets (``OBS-YYYYJJJHHMM.xlsm``) -> a diflux session.
+
+Needs the optional dependency ``openpyxl`` (``pip install diflux[xlsm]``).  Cached cell
+values are read (``data_only``), so the workbook must have been saved by a spreadsheet
+program.  Cell map (as read by usgs/geomag-algorithms' ``SpreadsheetAbsolutesFactory``):
+
+* ``measurement`` sheet: A8 station, B8 year, C8 month and day (MMDD), F8 mark number;
+  marks A13-D13 (first: up, up, down, down) and A31-D31 (second); declination rows 19-26
+  (WestDown x2, EastDown x2, WestUp x2, EastUp x2): B time (HHMMSS), C horizontal circle,
+  E residual, F/G/H variometer h/e/z; meridian C37; inclination rows 37-45 (SouthDown x2,
+  NorthUp x2, SouthUp x2, NorthDown x2, the scale reading): B time, D vertical circle,
+  E residual, with F, h, e, z in B/C/D/E of rows 50-58.
+* ``constants`` sheet: F(mark number + 5) the mark azimuth.  ``calculations`` I24: pillar
+  correction (nT).
+
+Angles are decimal degrees, or D°M'S" text.  "Up"/"Down" of the declination and inclination
+readings is the sensor: Up = face left (v = 90).  The sheets' "mark up" readings are taken in
+face right (that is how the USGS DED sheets come out); the choice is checked against the
+expected field and swapped with a warning when the field says otherwise.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from diflux.angles import parse_dms
+from diflux.errors import InputError
+from diflux.formats import facecheck
+from diflux.formats.series import iso_time
+
+__all__ = ["read_xlsm", "CELLS_D", "CELLS_I"]
+
+CELLS_D = [(19, "WestDown"), (20, "WestDown"), (21, "EastDown"), (22, "EastDown"),
+           (23, "WestUp"), (24, "WestUp"), (25, "EastUp"), (26, "EastUp")]  # fmt: skip
+CELLS_I = [(37, "SouthDown"), (38, "SouthDown"), (39, "NorthUp"), (40, "NorthUp"),
+           (41, "SouthUp"), (42, "SouthUp"), (43, "NorthDown"), (44, "NorthDown"),
+           (45, "NorthDownScale")]  # fmt: skip
+MARK_CELLS = [("A13", True), ("B13", True), ("C13", False), ("D13", False),
+              ("A31", True), ("B31", True), ("C31", False), ("D31", False)]  # fmt: skip
+
+
+def _angle(value: Any, src: str, where: str) -> float | None:
+    if value is None or value == "":
+        return None
+    try:
+        if isinstance(value, str):
+            x = parse_dms(value)
+        else:
+            x = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{value!r} is not an angle", source=src, where=where) from None
+    if not math.isfinite(x) or not -360.0 <= x <= 720.0:
+        raise InputError(f"angle {value!r} out of range", source=src, where=where)
+    return x % 360.0
+
+
+def _num(value: Any, src: str, where: str, what: str) -> float | None:
+    if value is None or value == "":
+        return None
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{what} {value!r} is not a number", source=src, where=where) from None
+    if not math.isfinite(x):
+        raise InputError(f"{what} {value!r} is not finite", source=src, where=where)
+    return x
+
+
+def _time(date: str, value: Any, src: str, where: str) -> np.datetime64 | None:
+    if value is None or value == "":
+        return None
+    try:
+        v = int(float(value))
+        if not 0 <= v <= 235959:
+            raise ValueError
+        hh, mm, ss = v // 10000, (v // 100) % 100, v % 100
+        if mm > 59 or ss > 59:
+            raise ValueError
+        return np.datetime64(f"{date}T{hh:02d}:{mm:02d}:{ss:02d}", "ms")
+    except (TypeError, ValueError):
+        raise InputError(f"time {value!r} is not HHMMSS", source=src, where=where) from None
+
+
+def read_xlsm(
+    path: str | Path, station: str | None = None, expected_field: tuple[float, float] | None = None
+) -> tuple[dict, list[str]]:
+    """Read a residual-method spreadsheet; returns ``(session mapping, warnings)``."""
+    p = Path(path)
+    src = str(p)
+    try:
+        import openpyxl  # noqa: PLC0415
+    except ImportError:
+        raise InputError(
+            "reading .xlsm spreadsheets needs openpyxl: pip install 'diflux[xlsm]'", source=src
+        ) from None
+    try:
+        wb = openpyxl.load_workbook(p, data_only=True, read_only=True)
+    except FileNotFoundError:
+        raise InputError("no such file", source=src) from None
+    except Exception as err:  # noqa: BLE001 - zip/xml errors of a corrupt workbook
+        raise InputError(f"not a readable spreadsheet ({type(err).__name__})", source=src) from None
+    try:
+        return _read(wb, src, station, expected_field)
+    finally:
+        wb.close()
+
+
+def _sheet(wb, name: str, src: str):
+    if name not in wb.sheetnames:
+        raise InputError(f"no '{name}' sheet: not a USGS/DMI residual spreadsheet", source=src)
+    return wb[name]
+
+
+def _read(wb, src: str, station: str | None, expected_field) -> tuple[dict, list[str]]:
+    warnings: list[str] = []
+    ms = _sheet(wb, "measurement", src)
+    cs = _sheet(wb, "constants", src)
+
+    def cell(sheet, ref: str) -> Any:
+        return sheet[ref].value
+
+    code = station or str(cell(ms, "A8") or "XXX").strip()
+    year = _num(cell(ms, "B8"), src, "measurement!B8", "year")
+    mmdd = _num(cell(ms, "C8"), src, "measurement!C8", "month/day")
+    if year is None or mmdd is None:
+        raise InputError("no date (measurement!B8 year, C8 MMDD)", source=src)
+    date = f"{int(year):04d}-{int(mmdd) // 100:02d}-{int(mmdd) % 100:02d}"
+    try:
+        np.datetime64(date, "D")
+    except ValueError:
+        raise InputError(f"bad date {date}", source=src, where="measurement!B8:C8") from None
+    n = _num(cell(ms, "F8"), src, "measurement!F8", "mark number")
+    if n is None:
+        raise InputError("no mark number (measurement!F8)", source=src)
+    az = _angle(cell(cs, f"F{int(n) + 5}"), src, f"constants!F{int(n) + 5}")
+    if az is None:
+        raise InputError(f"no mark azimuth for mark {int(n)}", source=src,
+                         where=f"constants!F{int(n) + 5}")  # fmt: skip
+    marks = []
+    for ref, up in MARK_CELLS:
+        hz = _angle(cell(ms, ref), src, f"measurement!{ref}")
+        if hz is not None:
+            marks.append({"hz": hz, "v": 270.0 if up else 90.0})  # mark up = face right
+    if not marks:
+        raise InputError("no mark readings (measurement!A13:D13, A31:D31)", source=src)
+    readings, var, sca = [], [], []
+    for row, label in CELLS_D:
+        w = f"measurement!row {row}"
+        t = _time(date, cell(ms, f"B{row}"), src, w)
+        hz = _angle(cell(ms, f"C{row}"), src, w)
+        if t is None or hz is None:
+            continue
+        s = _num(cell(ms, f"E{row}"), src, w, "residual") or 0.0
+        readings.append({"time": iso_time(t), "hz": hz, "v": 90.0 if label.endswith("Up") else 270.0,
+                         "s": s, "label": label})  # fmt: skip
+        hez = [_num(cell(ms, f"{c}{row}"), src, w, k) for c, k in zip("FGH", "hez", strict=True)]
+        if all(x is not None for x in hez):
+            var.append({"time": iso_time(t), "h": hez[0], "e": hez[1], "z": hez[2]})
+    meridian = _angle(cell(ms, "C37"), src, "measurement!C37")
+    for k, (row, label) in enumerate(CELLS_I):
+        w = f"measurement!row {row}"
+        t = _time(date, cell(ms, f"B{row}"), src, w)
+        v = _angle(cell(ms, f"D{row}"), src, w)
+        if t is None or v is None:
+            continue
+        if meridian is None:
+            raise InputError("inclination readings without the meridian (measurement!C37)",
+                             source=src)  # fmt: skip
+        at_meridian = label in ("NorthUp", "SouthDown")
+        s = _num(cell(ms, f"E{row}"), src, w, "residual") or 0.0
+        readings.append({"time": iso_time(t), "hz": (meridian + (0.0 if at_meridian else 180.0)) % 360.0,
+                         "v": v, "s": s, "label": label})  # fmt: skip
+        orow = 50 + k
+        wo = f"measurement!row {orow}"
+        f = _num(cell(ms, f"B{orow}"), src, wo, "F")
+        hez = [_num(cell(ms, f"{c}{orow}"), src, wo, x) for c, x in zip("CDE", "hez", strict=True)]
+        if all(x is not None for x in hez):
+            var.append({"time": iso_time(t), "h": hez[0], "e": hez[1], "z": hez[2]})
+        if f is not None and 1000.0 < f < 100000.0:
+            sca.append({"time": iso_time(t), "f": f})
+    if len(readings) < 5:
+        raise InputError(f"only {len(readings)} readings with time and angle", source=src)
+    readings.sort(key=lambda r: r["time"])
+    pier = 0.0
+    if "calculations" in wb.sheetnames:
+        pier = _num(wb["calculations"]["I24"].value, src, "calculations!I24", "pier correction") or 0.0
+    session: dict = {
+        "format": "diflux-session/1",
+        "station": code,
+        "angle_unit": "deg",
+        "sensor_sign": 1,
+        "mark": {"azimuth": az, "readings": marks},
+        "readings": readings,
+        "pillar_difference": {"f": pier},
+        "reference_time": readings[0]["time"],
+        "meta": {"imported_from": "usgs-residual-spreadsheet", "file": src},
+    }
+    if expected_field is not None:
+        session["expected_field"] = {"D": float(expected_field[0]), "I": float(expected_field[1])}
+    if var:
+        session["variometer"] = {"orientation": "HEZ", "samples": _unique(var)}
+    if not sca:
+        raise InputError("no total-field values (measurement!B50:B58)", source=src)
+    session["scalar"] = {"samples": _unique(sca)}
+    swap, msg = facecheck.mark_face_swapped(session, expected_field)
+    if swap:
+        session = facecheck.swap_mark_faces(session)
+        warnings.append(f"{src}: {msg}")
+    return session, warnings
+
+
+def _unique(samples: list[dict]) -> list[dict]:
+    by = {s["time"]: s for s in samples}
+    return [by[t] for t in sorted(by)]
