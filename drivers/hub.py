@@ -139,7 +139,7 @@ class _Channel:
 
 
 class AcquisitionHub:
-    """Readers and buffers for every configured instrument.
+    """Readers and buffers for every configured instrument (start once, stop once).
 
     ``config``: an :class:`InstrumentsConfig`, a mapping, a YAML path, or None for the bundled
     ``instruments.yaml``.  ``record_dir``: if given, raw streams and decoded samples of every

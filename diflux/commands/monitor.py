@@ -51,17 +51,20 @@ def run(args: argparse.Namespace) -> int:
             print(f"  {n:18s} {hub.role(n):10s} {hub.endpoint(n)}")
     with hub:
         next_status = time.monotonic() + 1.0
-        while t_end is None or time.monotonic() < t_end:
-            time.sleep(0.1)
-            if args.json:
-                for n in hub.names():
-                    samples, counts[n] = hub.new_samples(n, counts[n])
-                    for s in samples:
-                        out.write(json.dumps({"type": "sample", **s.to_json()}) + "\n")
-            if time.monotonic() >= next_status:
-                next_status += 1.0
-                _print_status(hub, args.json, out)
-            out.flush()
+        try:
+            while t_end is None or time.monotonic() < t_end:
+                time.sleep(0.1)
+                if args.json:
+                    for n in hub.names():
+                        samples, counts[n] = hub.new_samples(n, counts[n])
+                        for s in samples:
+                            out.write(json.dumps({"type": "sample", **s.to_json()}) + "\n")
+                if time.monotonic() >= next_status:
+                    next_status += 1.0
+                    _print_status(hub, args.json, out)
+                out.flush()
+        except KeyboardInterrupt:
+            pass
         _print_status(hub, args.json, out)
     status = hub.status()
     silent = [n for n, st in status.items() if st.samples == 0]

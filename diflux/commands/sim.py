@@ -34,9 +34,7 @@ Examples:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", metavar="FILE", help="simulator set-up (YAML), see above")
     parser.add_argument("--seed", type=int, help="seed of the field model and noise")
-    parser.add_argument(
-        "--disturbed", action="store_true", help="magnetic storm: tens of nT per minute"
-    )
+    parser.add_argument("--disturbed", action="store_true", help="magnetic storm: tens of nT per minute")
     parser.add_argument(
         "--seconds", type=float, metavar="N", help="stop after N seconds (default: until Ctrl-C)"
     )
@@ -76,8 +74,11 @@ def run(args: argparse.Namespace) -> int:
         print(f"  {'control':18s} {control.address}  (try: echo help | nc 127.0.0.1 {cport})")
         print("running; Ctrl-C to stop", flush=True)
         t_end = time.monotonic() + args.seconds if args.seconds else None
-        while t_end is None or time.monotonic() < t_end:
-            time.sleep(0.2 if t_end is None else max(0.0, min(0.2, t_end - time.monotonic())))
+        try:
+            while t_end is None or time.monotonic() < t_end:
+                time.sleep(0.2 if t_end is None else max(0.0, min(0.2, t_end - time.monotonic())))
+        except KeyboardInterrupt:
+            print("stopped")
     finally:
         if control is not None:
             control.stop()
