@@ -28,6 +28,8 @@ from diflux.session import Session, format_time, load_session
 from diflux.solver import Apriori, Problem, SolveResult, Status, solve
 
 RAD = math.pi / 180.0
+#: sigma_S (nT) above which a set is reported as suspicious
+HIGH_SIGMA_S = 10.0
 
 
 @dataclass
@@ -262,6 +264,8 @@ def evaluate(
         expected=exp,
         expected_source=exp_src,
     )
+    for i in np.flatnonzero(sess.superseded):
+        res.reasons[i] = "superseded by a redo"
     result.azimuth = np.degrees(problem.azimuth(*(res.p[:2] if res.ok else (0.0, 0.0)))) % 360.0
     warnings.extend(res.warnings)
     if res.ok:
@@ -274,6 +278,11 @@ def evaluate(
             cov[2, 2] = F0_std**2 if math.isfinite(F0_std) else 0.0
             result.baseline_std = tuple(np.sqrt(np.abs(np.diag(Jb @ cov @ Jb.T))))
         result.conventional = conventional.cross_check(problem, res, F_read)
+        if res.sigma_s > HIGH_SIGMA_S:
+            warnings.append(
+                f"sigma_S = {res.sigma_s:.1f} nT is far above the 1-2 nT of a good set: look for a "
+                "blunder in the readings (diflux evaluate --diagnose tries the known ones)"
+            )
         rejected = [i for i in range(sess.n) if res.reasons[i].startswith("outlier")]
         for i in rejected:
             lab = f" ({sess.labels[i]})" if sess.labels[i] else ""

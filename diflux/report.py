@@ -72,12 +72,12 @@ def text_report(result: EvaluationResult) -> str:
     lines += [
         "",
         "Readings",
-        "    #  label          time                  azimuth  residual   t   used",
+        "    #  label          time                       azimuth  residual      t  used",
     ]
     for r in d["readings"]:
         t = r["studentized"]
         lines.append(
-            f"  {r['index']:3d}  {r['label'][:13]:13s}  {r['time']:20s}  "
+            f"  {r['index']:3d}  {r['label'][:13]:13s}  {r['time']:24s}  "
             f"{_num(r['azimuth'], '8.3f')}  {_num(r['residual'], '+8.2f')}  "
             f"{'  -  ' if t is None or not math.isfinite(t) else f'{t:+5.1f}'}  "
             f"{'yes' if r['used'] else 'NO: ' + r['reason']}"

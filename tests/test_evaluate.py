@@ -124,7 +124,7 @@ def test_superseded_reading_is_not_used():
     sess["readings"][2]["superseded"] = True
     sess["readings"][2]["s"] = 500.0
     d = evaluate(sess).as_dict()
-    assert not d["readings"][2]["used"] and d["readings"][2]["reason"] == "excluded"
+    assert not d["readings"][2]["used"] and d["readings"][2]["reason"] == "superseded by a redo"
     _check_truth(d, tr)
 
 
