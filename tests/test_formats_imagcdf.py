@@ -52,3 +52,25 @@ def test_no_scalar_elements(tmp_path: Path):
     assert read_imagcdf(p).orientation == "XYZ"
     with pytest.raises(InputError, match="no scalar elements"):
         read_imagcdf(p, "scalar")
+
+
+def test_fuzz_corrupted_bytes(tmp_path: Path):
+    """Bytes of a valid file overwritten at random places: an InputError or a valid series."""
+    p = tmp_path / "good.cdf"
+    write_imagcdf(p, _series("HEZ", 50, 1000), _series("F", 10, 5000))
+    good = p.read_bytes()
+    rng = np.random.default_rng(11)
+    for k in range(40):
+        data = bytearray(good)
+        for pos in rng.integers(8, len(good), size=int(rng.integers(1, 6))):
+            data[pos] = int(rng.integers(0, 256))
+        if k % 4 == 0:
+            data = data[: int(rng.integers(8, len(good)))]
+        q = tmp_path / f"f{k}.cdf"
+        q.write_bytes(bytes(data))
+        try:
+            s = read_imagcdf(q)
+        except InputError as err:
+            assert str(q) in str(err)
+        else:
+            assert len(s) == len(s.times) and s.times.dtype == np.dtype("datetime64[ms]")

@@ -7,6 +7,8 @@ import json
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from diflux import evaluate
 from diflux.errors import InputError
@@ -107,3 +109,35 @@ def test_bad_input_names_the_measurement(edit, message):
 def test_not_json():
     with pytest.raises(InputError, match="line 1"):
         parse_usgs_json("{oops", "x.json")
+
+
+_FUZZ_BASE = None
+
+
+def _fuzz_base() -> str:
+    global _FUZZ_BASE
+    if _FUZZ_BASE is None:
+        _FUZZ_BASE = _web_json(json.loads(_need(DED).read_text()))
+    return _FUZZ_BASE
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.data())
+def test_fuzz_only_input_errors(data):
+    """Truncated or garbled JSON, absurd numbers: one InputError naming the file."""
+    text = _fuzz_base()
+    cut = data.draw(st.integers(0, len(text)))
+    pos = data.draw(st.integers(0, len(text) - 1))
+    junk = data.draw(st.sampled_from(['"x"', "null", "1e400", "-1", "[]", "{}", "9" * 30, "true"]))
+    doc = json.loads(text)
+    m = doc["data"][0]["readings"][0]["measurements"]
+    k = data.draw(st.integers(0, len(m) - 1))
+    key = data.draw(st.sampled_from(["angle", "time", "h", "f", "residual", "type"]))
+    m[k][key] = json.loads(junk) if junk != "1e400" else float("inf")
+    for t in (text[:cut], text[:pos] + junk + text[pos + 1 :], json.dumps(doc)):
+        try:
+            out = parse_usgs_json(t, "fuzz.json")
+        except InputError as err:
+            assert str(err).startswith("fuzz.json")
+        else:
+            assert all(len(s["readings"]) >= 1 for s, _ in out)

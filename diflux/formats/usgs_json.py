@@ -146,6 +146,8 @@ def _session(
         w = f"{where}.measurements[{k}]"
         m = _mapping(m, src, w)
         typ = m.get("type")
+        if not isinstance(typ, str):
+            raise InputError(f"measurement type {typ!r} is not a name", source=src, where=w)
         if typ == "Meridian":
             if m.get("angle") is not None:
                 meridian = _num(m["angle"], src, w, "angle")
