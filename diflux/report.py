@@ -46,7 +46,8 @@ def text_report(result: EvaluationResult) -> str:
             f"  epsilon  = {_num(d['epsilon'] * 60 if d['epsilon'] is not None else None, '+.2f')}'"
             f" ± {_num(st['epsilon'] * 60 if st['epsilon'] is not None else None, '.2f')}'",
             f"  S offset = {_num(d['s_offset'], '+.2f')} ± {_num(st['s_offset'], '.2f')} nT",
-            f"  sigma_S  = {_num(d['sigma_s'], '.2f')} nT from {used} readings ({d['dof']} degrees of freedom)",
+            f"  sigma_S  = {_num(d['sigma_s'], '.2f')} nT from {used} readings "
+            f"({d['dof']} degrees of freedom)",
         ]
         b = d.get("baseline")
         if b:
