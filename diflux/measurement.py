@@ -79,6 +79,12 @@ class SessionConfig:
     notes: str = ""
 
     @property
+    def station_code(self) -> str:
+        """The station code (the station may be a code or a mapping with ``code``)."""
+        st = self.station
+        return str(st.get("code", "?")) if isinstance(st, dict) else str(st)
+
+    @property
     def angle_unit(self) -> str:
         """Unit of the angles stored in events and in the session file."""
         return "gon" if self.entry_unit == "gon" else "deg"

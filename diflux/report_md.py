@@ -76,7 +76,7 @@ def residual_plot(m: Measurement, sol: Solution, path: Path) -> Path:
             ax.axhline(y, color="0.7", lw=0.8, ls="--")
     ax.set_xlabel("azimuth of the telescope (deg)")
     ax.set_ylabel("residual (nT)")
-    ax.set_title(f"{m.config.station}: residuals (grey: superseded, red: flagged)")
+    ax.set_title(f"{m.config.station_code}: residuals (grey: superseded, red: flagged)")
     fig.tight_layout()
     fig.savefig(path)
     return path
@@ -87,7 +87,7 @@ def markdown(m: Measurement, sol: Solution, score: dict[str, Any] | None = None,
     """The report a person reads."""
     c, r = m.config, sol.result
     std = r.get("std") or {}
-    lines = [f"# DI-flux session {c.station}", ""]
+    lines = [f"# DI-flux session {c.station_code}", ""]
     first = m.readings[0].time if m.readings else "--"
     lines += [
         f"- observer: {c.observer or '--'}, pillar: {c.pillar or '--'}, "

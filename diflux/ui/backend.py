@@ -69,9 +69,15 @@ class InstrumentBackend(Protocol):
 
 
 class ManualBackend:
-    """No instruments: every S is typed by the observer (electronics without output)."""
+    """No instruments: every S is typed by the observer (electronics without output).
+
+    ``clock`` (POSIX s) stamps the readings; ``time.time`` by default.
+    """
 
     theodolite: Theodolite | None = None
+
+    def __init__(self, clock=time.time) -> None:
+        self.clock = clock
 
     def start(self) -> None:
         return None
@@ -95,7 +101,7 @@ class ManualBackend:
         return {}
 
     def now(self) -> float:
-        return time.time()
+        return float(self.clock())
 
 
 class HubBackend:

@@ -102,7 +102,6 @@ class MeasureScreen(Screen):
         self.busy_capture = False
         self.token = 0
         self.solved_token = -1
-        self.flag_shown: set[int] = set()
 
     # -- layout ------------------------------------------------------------------------------
 
@@ -200,7 +199,7 @@ class MeasureScreen(Screen):
         else:
             body = "  F10 saves the session and the report"
         self.query_one("#guide", Static).update(head + body)
-        self.sub_title = f"{m.config.station}  {m.scheme.name if m.scheme else ''}  [{unit}]"
+        self.sub_title = f"{m.config.station_code}  {m.scheme.name if m.scheme else ''}  [{unit}]"
 
     def refresh_table(self) -> None:
         m, sol = self.m, self.solution
@@ -213,9 +212,9 @@ class MeasureScreen(Screen):
         for r in m.readings:
             flag = ""
             if not r.active:
-                flag = f"superseded by {r.superseded_by}"
+                flag = f"\u2192 {r.superseded_by}"
             elif sol and r.id in sol.flagged:
-                flag = "[b red]REDO NOW[/]"
+                flag = "[b red]REDO[/]"
             res_v = res.get(r.id)
             res_t = f"{res_v:+.1f}" if res_v is not None else ""
             if sol and r.id in sol.flagged:
@@ -235,8 +234,24 @@ class MeasureScreen(Screen):
         if table.row_count:
             table.move_cursor(row=min(max(keep, 0), table.row_count - 1), animate=False)
 
+    def redo_alert(self) -> str:
+        """ "REDO NOW" text for the flagged readings not yet redone (empty when none)."""
+        sol, m = self.solution, self.m
+        if sol is None or not sol.ok:
+            return ""
+        todo = [rid for rid in sol.flagged if rid not in m.pending_redos and m.reading(rid)]
+        if not todo:
+            return ""
+        r = m.reading(todo[0])
+        more = f" (+{len(todo) - 1} more)" if len(todo) > 1 else ""
+        return f"REDO NOW: reading {r.id} ({r.label}) {sol.flagged[r.id]}{more} - F3"
+
     def show_message(self, text: str, error: bool = False) -> None:
-        self.query_one("#message", Static).update(f"[b red]{text}[/]" if error else text)
+        alert = self.redo_alert()
+        shown = f"[b red]{text}[/]" if error else text
+        if alert and alert not in text:
+            shown = f"[b red]{alert}[/]  {shown}"
+        self.query_one("#message", Static).update(shown)
 
     # -- live solve (worker) -------------------------------------------------------------------
 
@@ -271,14 +286,9 @@ class MeasureScreen(Screen):
             self.query_one("#solution", Static).update(solution_text(sol.result, quality_verdict(sol)))
         else:
             self.query_one("#solution", Static).update(f"no solution: {sol.message}")
-        new_flags = [rid for rid in sol.flagged if rid not in self.flag_shown]
-        if new_flags:
-            r = self.m.reading(new_flags[0])
-            self.show_message(
-                f"REDO NOW: reading {r.id} ({r.label}) {sol.flagged[r.id]} - F3 redoes it",
-                error=True,
-            )
-            self.flag_shown.update(new_flags)
+        alert = self.redo_alert()
+        if alert:
+            self.query_one("#message", Static).update(f"[b red]{alert}[/]")
         self.refresh_all()
 
     # -- taking readings -----------------------------------------------------------------------

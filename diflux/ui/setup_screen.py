@@ -50,7 +50,7 @@ class SetupScreen(Screen):
         c = self.config
         inc = c.expected_field.get("I")
         alpha = self.alpha if self.alpha is not None else (suggest_alpha(inc) if inc else None)
-        yield Header(show_clock=True)
+        yield Header(show_clock=False)
         with Vertical(id="setup"):
             yield Static(self._field_text(), id="setup-field")
             with Grid(id="setup-grid"):
@@ -94,10 +94,10 @@ class SetupScreen(Screen):
         c = self.config
         e = c.expected_field
         if "D" not in e:
-            return f"Station {c.station}: expected field unknown (no prediction of zeros)"
+            return f"Station {c.station_code}: expected field unknown (no prediction of zeros)"
         inc = float(e["I"])
         text = (
-            f"Station {c.station}: expected D {e['D']:.2f}\u00b0 I {inc:.2f}\u00b0; "
+            f"Station {c.station_code}: expected D {e['D']:.2f}\u00b0 I {inc:.2f}\u00b0; "
             f"tilt alpha must stay below {90 - abs(inc):.1f}\u00b0 "
             f"(suggested {suggest_alpha(inc):g}\u00b0)"
         )

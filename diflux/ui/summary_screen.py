@@ -17,7 +17,7 @@ from diflux.ui.widgets import fmt_angle, solution_text
 def summary_text(m: Measurement, sol: Solution, paths: dict[str, Path],
                  score: dict | None) -> str:  # fmt: skip
     """Plain text (Rich markup) of the summary."""
-    lines = [f"[b]Session {m.config.station} finished[/b]  verdict: {quality_verdict(sol)}", ""]
+    lines = [f"[b]Session {m.config.station_code} finished[/b]  verdict: {quality_verdict(sol)}", ""]
     if sol.ok:
         r = sol.result
         std = r.get("std") or {}

@@ -66,11 +66,18 @@ class LivePanel(Horizontal):
         if d.f is not None:
             parts.append(f"F {d.f:.1f}")
         self.query_one("#field-line", Static).update("  ".join(parts) or "no variometer / F")
-        st = [
-            f"{name} {state}" + (f" ({reason})" if state != "ok" and reason else "")
+        bad = [
+            f"[b red]{name} {state}[/]" + (f" ({reason})" if reason else "")
             for name, (state, reason) in sorted(d.status.items())
+            if state != "ok"
         ]
-        self.query_one("#status-line", Static).update(", ".join(st) or "no instruments")
+        if not d.status:
+            text = "no instruments (manual S)"
+        elif not bad:
+            text = f"instruments: all {len(d.status)} ok"
+        else:
+            text = ", ".join(bad)
+        self.query_one("#status-line", Static).update(text)
         now = datetime.fromtimestamp(d.now, UTC) if d.now else datetime.now(UTC)
         self.query_one("#clock-line", Static).update(f"UTC {now:%Y-%m-%d %H:%M:%S}")
 
@@ -119,10 +126,10 @@ class TheodoliteControl(Static, can_focus=True):
         """Open the "go to" entry."""
 
     def render(self) -> str:
-        face = "face left" if (self.v % 360) < 180 else "face right"
+        face = "L" if (self.v % 360) < 180 else "R"
         return (
-            f"Theodolite  Hz {self.hz:9.4f}  V {self.v:9.4f}  ({face})   "
-            "\u2190\u2192 1  , . 0.01  < > 0.001  \u2191\u2193 V  t transit  m mark  g go to"
+            f"Theodolite Hz {self.hz:8.4f} V {self.v:8.4f} face {face}  "
+            "keys \u2190\u2192 , . < > \u2191\u2193 - + t m g Enter"
         )
 
     def action_turn(self, dhz: float, dv: float) -> None:
