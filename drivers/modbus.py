@@ -3,7 +3,10 @@
 The device polls the map's register span every ``poll_interval`` seconds (pymodbus 3.16 sync
 client, keyword-only ``count``/``device_id``).  A sample is emitted only when the map's counter
 (or instrument time) changed, so polling faster than the logger updates neither duplicates nor
-loses samples.  Time stamp: host time halfway between request and response, minus latency.
+loses samples.  Time stamp: the sample appeared in the registers between the previous poll and
+the one that saw it, so it is stamped halfway between the two polls (each poll's time is the
+midpoint of request and response), minus the configured latency; the error is at most half a
+poll interval.  The first sample after connecting is stamped at its poll.
 Modbus exceptions and undecodable registers are rejected readings; timeouts and refused
 connections raise :class:`~diflux.drivers.base.ConnectionLost` (the hub reconnects).
 """
@@ -50,6 +53,7 @@ class ModbusDevice(Device):
         self.poll_interval = float(poll_interval)
         self._client = None
         self._last_key: tuple | None = None
+        self._prev_poll: float | None = None  # host time of the previous poll (unchanged key)
         self._next_poll = 0.0
         logging.getLogger("pymodbus").setLevel(logging.CRITICAL)
 
@@ -67,6 +71,7 @@ class ModbusDevice(Device):
             raise ConnectionLost(f"{self.endpoint}: connection refused or unreachable")
         self._client = client
         self._last_key = None
+        self._prev_poll = None
 
     def close(self) -> None:
         client, self._client = self._client, None
@@ -118,9 +123,17 @@ class ModbusDevice(Device):
             result.rejected.append(str(err))
             return result
         key = self._key(vals)
+        t_mid = 0.5 * (t_req + t_resp)
+        prev, self._prev_poll = self._prev_poll, t_mid
         if key is not None and key == self._last_key:
             return result
+        first = self._last_key is None
         self._last_key = key
+        # the sample appeared between the previous poll and this one: take the midpoint
+        if not first and prev is not None and t_mid - prev <= 2.5 * self.poll_interval:
+            t_stamp = 0.5 * (prev + t_mid)
+        else:
+            t_stamp = t_mid
         inst = None
         if self.map.time_fields:
             s_name, ms_name = self.map.time_fields
@@ -132,8 +145,7 @@ class ModbusDevice(Device):
         fields = self.map.value_fields()
         values = {f.name: vals[f.name] for f in fields}
         units = {f.name: f.unit for f in fields}
-        t_mid = 0.5 * (t_req + t_resp)
-        result.samples.append(Sample(self.stamp(t_mid), values, "ok", self.name, units, inst))
+        result.samples.append(Sample(self.stamp(t_stamp), values, "ok", self.name, units, inst))
         return result
 
     def _key(self, vals: dict) -> tuple | None:

@@ -104,3 +104,15 @@ def test_sim_config_override_and_errors(tmp_path):
         load_sim_config(_write(tmp_path, "fluxgate: {wobble: 1}\n"))
     with pytest.raises(InputError, match="fluxgate.sign: must be 1 or -1"):
         load_sim_config(_write(tmp_path, "fluxgate: {sign: 0}\n"))
+
+
+def test_example_observatory_profile_loads():
+    cfg = load_instruments(bundled("instruments_observatory_example.yaml"))
+    fg = cfg.get("fluxgate")
+    assert fg.sign == -1.0 and fg.line_format.status_group == "status"
+    from diflux.drivers.protocols import decode_line
+
+    assert decode_line(fg.line_format, b"S= -123.4 nT OK\r\n") == ({"s": -123.4}, "ok")
+    logger = cfg.get("logger")
+    assert logger.register_map.table == "holding" and logger.register_map.word_order == "little"
+    assert logger.role == "variometer" and logger.tcp_port == 502
