@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["diagnose", "needs_diagnosis", "EXPECTED_SIGMA_NT"]
+__all__ = ["diagnose", "needs_diagnosis", "diagnosis_lines", "EXPECTED_SIGMA_NT"]
 
 #: sigma_S of a good set at a quiet time on a clean pillar (nT), seed 4.1.1.
 EXPECTED_SIGMA_NT = 2.0
@@ -259,3 +259,17 @@ def diagnose(
             })  # fmt: skip
     found.sort(key=lambda c: (round(c["sigma_s_after"], 3), len(c["readings"])))
     return found
+
+
+def diagnosis_lines(diagnosis: list[dict], limit: int = 5) -> list[str]:
+    """Lines for a person: what each candidate correction is and what it does to the set."""
+    if not diagnosis:
+        return ["Diagnosis: no known recording blunder makes the set consistent."]
+    out = ["Diagnosis (nothing was changed; re-enter the readings if one of these is right):"]
+    for k, c in enumerate(diagnosis[:limit], start=1):
+        r = c["result"]
+        d, i = r.get("D"), r.get("I")
+        field = f"D {d:.4f}, I {i:.4f} deg" if d is not None and i is not None else "no solution"
+        out.append(f"  {k}. {c['description']} [{c['kind']}]: sigma_S {c['sigma_s_before']:.2f} -> "
+                   f"{c['sigma_s_after']:.2f} nT; {field}")  # fmt: skip
+    return out

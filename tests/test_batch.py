@@ -86,3 +86,26 @@ def test_combined_day_recovers_the_shared_truth(tmp_path: Path):
 def test_not_a_directory(tmp_path: Path, capsys):
     assert main(["batch", str(tmp_path / "nope")]) == 2
     assert "not a directory" in capsys.readouterr().err
+
+
+def test_session_without_variometer_gets_the_archive_data(tmp_path: Path):
+    sec = DATA / "magpy" / "example5-0640-0820.sec"
+    if not sec.exists():
+        pytest.skip(f"reference data {sec} not present")
+    from diflux.commands.import_ import import_file
+
+    [(s, _)] = import_file("magpy", DATA / "magpy" / "example6a.txt", variometer=sec)
+    full = json.loads(json.dumps(s))
+    del s["variometer"], s["scalar"]
+    root = tmp_path / "a"
+    root.mkdir()
+    (root / "6a.session.json").write_text(json.dumps(s))
+    shutil.copy(sec, root / "wic.sec")
+    out = tmp_path / "r.jsonl"
+    summary = run_batch(root, out)
+    assert summary["failed"] == 0
+    rec = json.loads(out.read_text().splitlines()[0])
+    from diflux import evaluate
+
+    assert float(rec["D"]) == pytest.approx(evaluate(full).D, abs=1e-9)
+    assert "variometer data from" in rec["warnings"]

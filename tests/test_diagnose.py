@@ -86,3 +86,15 @@ def test_sensor_sign_and_mark_faces(clean):
     d = diagnose(m)
     assert [c["kind"] for c in d] == ["mark_face_swapped"]
     assert d[0]["result"]["D"] == pytest.approx(truth.D, abs=0.01)
+
+
+def test_report_lines(clean):
+    from diflux.diagnose import diagnosis_lines
+
+    s, _ = clean
+    m = copy.deepcopy(s)
+    m["readings"][2]["hz"] += 1.0
+    lines = diagnosis_lines(diagnose(m))
+    assert lines[0].startswith("Diagnosis (nothing was changed")
+    assert "reading 2" in lines[1] and "misread_1deg" in lines[1] and "->" in lines[1]
+    assert "no known recording blunder" in diagnosis_lines([])[0]

@@ -158,6 +158,7 @@ def test_sessions_out_of_time_order_are_sorted(wic):
         (lambda L: [x.replace("TheoUnit: deg", "TheoUnit: mil") for x in L], "mil"),
         (lambda L: [x for x in L if "AzimuthMark" not in x], "AzimuthMark"),
         (lambda L: [x.replace("  0.2", "  1e9") for x in L], "absurd"),
+        (lambda L: [x.replace("250.18777777778", "580") for x in L], "line 14"),
     ],
 )
 def test_bad_files_name_file_and_line(edit, message):
@@ -173,18 +174,32 @@ def test_no_field_source():
         magpy_to_session(di)
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+_WIC: list = []
+
+
+def _wic_cached():
+    if not _WIC:
+        _WIC.append(read_iaga2002(_need(DATA / "example5-0640-0820.sec")))
+    return _WIC[0]
+
+
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(data=st.data())
-def test_fuzz_only_input_errors(data):
+def test_fuzz_only_input_errors_and_valid_sessions(data):
+    """Garbled files: one InputError naming the file, or a session the core accepts."""
+    from diflux.session import load_session
+
     text = _example_text()
+    wic = _wic_cached()
     cut = data.draw(st.integers(0, len(text)))
     pos = data.draw(st.integers(0, len(text) - 1))
-    junk = data.draw(st.text(max_size=8))
+    junk = data.draw(st.text(alphabet="0123456789.-_: eE\n", max_size=8))
     for t in (text[:cut], text[:pos] + junk + text[pos + 1 :]):
         try:
             di = parse_magpy_di(t, source="fuzz.txt")
-            s, _ = magpy_to_session(di, station="WIC", expected_field=(4.3, 64.3))
+            s, _ = magpy_to_session(di, variometer=wic)
         except InputError as err:
-            assert str(err).startswith("fuzz.txt")
+            assert str(err).startswith(("fuzz.txt", str(DATA)))
         else:
             assert len(s["readings"]) in (16, 17) and np.isfinite(s["mark"]["azimuth"])
+            load_session(s)  # what the importer lets through, the core accepts

@@ -246,6 +246,37 @@ def _read_sets(path: Path, index: SeriesIndex, station: str | None) -> list[tupl
     raise InputError("not a DI file of a known format", source=str(path))
 
 
+def _attach_series(session: dict, index: SeriesIndex, margin_s: float = 60.0) -> list[str]:
+    """Give a session without variometer (or F) data the archive's, around its readings."""
+    if not isinstance(session, dict) or not index.files:
+        return []
+    if session.get("variometer") and (session.get("scalar") or session.get("field")):
+        return []
+    import numpy as np  # noqa: PLC0415
+
+    from diflux.formats.series import parse_time  # noqa: PLC0415
+
+    try:
+        times = [parse_time(r["time"]) for r in session["readings"]]
+    except (KeyError, TypeError, ValueError):
+        return []  # the evaluation reports what is wrong with the readings
+    if not times:
+        return []
+    m = np.timedelta64(int(margin_s * 1000), "ms")
+    a, b = min(times) - m, max(times) + m
+    var = index.find(a, b, "vector")
+    if var is None:
+        return []
+    notes = []
+    if not session.get("variometer"):
+        session["variometer"] = var.variometer_block(a, b)
+        notes.append(f"variometer data from {var.source}")
+    if not (session.get("scalar") or session.get("field")) and "F" in var.values:
+        session["scalar"] = var.scalar_block(a, b)
+        notes.append(f"F from the F column of {var.source}")
+    return notes
+
+
 def _station_code(session: dict) -> str:
     st = session.get("station")
     return str((st.get("code") if isinstance(st, dict) else st) or "")
@@ -280,7 +311,9 @@ def evaluate_path(args: tuple) -> list[tuple[dict, dict | None]]:
     out = []
     for name, s in sets:
         try:
+            notes = _attach_series(s, index)
             res = evaluate(s, keep_all=keep_all or None).as_dict()
+            res["warnings"] = notes + list(res.get("warnings") or [])
             out.append(_row_and_blv(src, name, res, s))
         except DifluxError as err:
             msg = str(err)

@@ -116,6 +116,7 @@ def parse_magpy_di(text: str, source: str = "<magpy>") -> MagpyDI:
     """Parse the text of a MagPy DI file (see the module docstring for the layout)."""
     header: dict[str, str] = {}
     miren: list[float] = []
+    miren_lines: list[int] = []
     positions: list[MagpyPosition] = []
     ppm: list[tuple[np.datetime64, float]] = []
     result: list[str] = []
@@ -149,6 +150,7 @@ def parse_magpy_di(text: str, source: str = "<magpy>") -> MagpyDI:
         parts = line.split()
         if section == "miren":
             miren.extend(_num(x, "mark reading", source, where) for x in parts)
+            miren_lines.extend([lineno] * len(parts))
         elif section == "positions":
             if len(parts) < 4:
                 raise InputError(
@@ -197,11 +199,15 @@ def parse_magpy_di(text: str, source: str = "<magpy>") -> MagpyDI:
             f"scale test, found {len(positions)}",
             source=source,
         )
-    for value, what in [(m, "mark reading") for m in miren] + [
-        (x, "circle reading") for p in positions for x in (p.hz, p.v)
-    ]:
-        if not -full <= value <= 2 * full:
-            raise InputError(f"{what} {value} out of range for unit {unit}", source=source)
+    for value, line in zip(miren, miren_lines, strict=True):
+        if not 0.0 <= value <= full:
+            raise InputError(f"mark reading {value} outside 0..{full:g} {unit}", source=source,
+                             where=f"line {line}")  # fmt: skip
+    for p in positions:
+        for value, what in ((p.hz, "horizontal"), (p.v, "vertical")):
+            if not 0.0 <= value <= full:
+                raise InputError(f"{what} circle reading {value} outside 0..{full:g} {unit}",
+                                 source=source, where=f"line {p.line}")  # fmt: skip
     for p in positions:
         if abs(p.s) > 100000.0:
             raise InputError(f"fluxgate reading {p.s} nT is absurd", source=source, where=f"line {p.line}")
