@@ -257,9 +257,10 @@ class SimulatedSetup:
                     device_id=self.register_map.device_id, port=cfg["modbus"]["port"],
                     faults=self.faults["modbus_variometer"],
                 ).start()  # fmt: skip
-            except OSError as err:
+            except (OSError, RuntimeError) as err:
+                why = getattr(err, "strerror", None) or str(err)
                 raise InputError(
-                    f"cannot listen on 127.0.0.1:{cfg['modbus']['port']} ({err.strerror or err}); "
+                    f"cannot listen on 127.0.0.1:{cfg['modbus']['port']} ({why}); "
                     "is another 'diflux sim' running?",
                     source="Modbus simulator",
                 ) from None

@@ -87,3 +87,20 @@ def test_help_texts():
         with pytest.raises(SystemExit) as exc:
             main([cmd, "--help"])
         assert exc.value.code == 0
+
+
+def test_sim_port_in_use_is_one_clear_line(tmp_path, monkeypatch, capsys):
+    import socket
+
+    monkeypatch.setenv("DIFLUX_SIM_DIR", str(tmp_path / "sim"))
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        cfg = tmp_path / "sim.yaml"
+        cfg.write_text(f"modbus: {{port: {port}}}\ncontrol: {{port: 0}}\n")
+        rc = main(["sim", "--config", str(cfg), "--seconds", "0.5"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and f"cannot listen on 127.0.0.1:{port}" in err
+    assert len(err.splitlines()) == 1
+    assert not (tmp_path / "sim" / "fluxgate").exists()  # ptys closed again
