@@ -244,9 +244,6 @@ class SimulatedSetup:
             "scalar": (self.scalar, cfg["scalar"]["rate"]),
         }
         try:
-            for name, (source, rate) in sources.items():
-                link = os.path.join(self.sim_dir, name)
-                self.servers[name] = PtyServer(name, link, source, rate, faults=self.faults[name]).start()
             regs = ModbusRegisters(
                 self.variometers["modbus_variometer"], self.register_map, cfg["modbus"]["rate"]
             )
@@ -264,6 +261,10 @@ class SimulatedSetup:
                     "is another 'diflux sim' running?",
                     source="Modbus simulator",
                 ) from None
+            # serial links last: a second 'diflux sim' fails on the port before touching them
+            for name, (source, rate) in sources.items():
+                link = os.path.join(self.sim_dir, name)
+                self.servers[name] = PtyServer(name, link, source, rate, faults=self.faults[name]).start()
         except BaseException:
             self.stop()
             raise
@@ -291,8 +292,10 @@ class SimulatedSetup:
     def endpoints(self) -> dict[str, str]:
         """Instrument name -> serial link path or Modbus host:port."""
         out = {}
-        for name, srv in self.servers.items():
-            out[name] = srv.link if isinstance(srv, PtyServer) else srv.address
+        for name in (*self.SERIAL, "modbus_variometer"):
+            srv = self.servers.get(name)
+            if srv is not None:
+                out[name] = srv.link if isinstance(srv, PtyServer) else srv.address
         return out
 
     def instruments_dict(self) -> dict:
