@@ -6,6 +6,7 @@ import json
 import zipfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from diflux.cli import main
@@ -75,3 +76,45 @@ def test_errors_are_one_line(tmp_path: Path, capsys):
                  "--variometer", str(broken)]) == 2  # fmt: skip
     err = capsys.readouterr().err
     assert "broken.sec: line 3" in err and "Traceback" not in err
+
+
+def _wic_variants(tmp_path: Path):
+    wic = read_iaga2002(_need(MAGPY / "example5-0640-0820.sec"))
+    from diflux.formats.iaga2002 import write_iaga2002
+    from diflux.formats.series import FieldSeries
+
+    minute = FieldSeries(times=wic.times[::60], values={k: v[::60] for k, v in wic.values.items()},
+                         station="WIC", latitude=wic.latitude, longitude=wic.longitude,
+                         elevation=wic.elevation, interval="1-minute")  # fmt: skip
+    p_min = tmp_path / "wic20180829vmin.min"
+    write_iaga2002(p_min, minute)
+    db = np.radians(4.25)  # rotate the HEZ variometer into geographic XYZ
+    h, e = wic.values["H"], wic.values["E"]
+    xyz = FieldSeries(times=wic.times, values={"X": h * np.cos(db) - e * np.sin(db),
+                                               "Y": h * np.sin(db) + e * np.cos(db),
+                                               "Z": wic.values["Z"], "F": wic.values["F"]},
+                      station="WIC", latitude=wic.latitude, longitude=wic.longitude)  # fmt: skip
+    p_xyz = tmp_path / "wic_xyz.sec"
+    write_iaga2002(p_xyz, xyz)
+    return p_min, p_xyz
+
+
+def test_minute_and_xyz_variometers_agree_with_the_second_data(tmp_path: Path):
+    from diflux import evaluate
+
+    p_min, p_xyz = _wic_variants(tmp_path)
+    sec = MAGPY / "example5-0640-0820.sec"
+    res = {}
+    for name, var in (("sec", sec), ("min", p_min), ("xyz", p_xyz)):
+        [(s, _)] = import_file("magpy", MAGPY / "example6a.txt", variometer=var)
+        res[name] = evaluate(s).as_dict()
+    assert res["min"]["baseline"]["orientation"] == "HEZ"
+    assert len(import_file("magpy", MAGPY / "example6a.txt", variometer=p_min)[0][0]
+               ["variometer"]["samples"]) == 28  # 07:39 .. 08:06: 3 samples of margin  # fmt: skip
+    # 1-minute data: the same field within the short-period variation (a few arcsec, ~1 nT)
+    assert abs(res["min"]["D"] - res["sec"]["D"]) * 3600 < 10
+    assert res["min"]["F"] == pytest.approx(res["sec"]["F"], abs=1.0)
+    # XYZ is an exact rotation of the HEZ data: the same absolute field, XYZ base values
+    assert res["xyz"]["baseline"]["orientation"] == "XYZ"
+    assert res["xyz"]["D"] == pytest.approx(res["sec"]["D"], abs=2e-5)
+    assert res["xyz"]["I"] == pytest.approx(res["sec"]["I"], abs=2e-5)
