@@ -366,6 +366,8 @@ class MeasureScreen(Screen):
         be, cfg = self.app.backend, self.m.config
         try:
             samples = be.window("fluxgate", t - cfg.capture_window - 0.5, t + 0.05)
+            if not samples and (newest := be.latest("fluxgate")) is not None:
+                samples = [newest]  # so that the refusal says how old the data are
             cap = capture_from_samples(samples, t, cfg.capture_window, cfg.stale_after)
         except DifluxError as err:
             self.post_message(Captured(step, hz, v, None, {}, str(err)))

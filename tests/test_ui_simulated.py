@@ -1,0 +1,102 @@
+"""A full session in the UI against the simulators, read through the real drivers (ptys and
+Modbus TCP via the AcquisitionHub), driven key by key by the autopilot: the injected blunder is
+flagged and redone, stale fluxgate data are refused, the result matches the simulator's truth."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import math
+
+from diflux.sim.theodolite import InstrumentErrors
+
+from diflux import evaluate
+from diflux.journal import read_journal
+from diflux.measurement import Measurement, parse_iso
+from diflux.training import Autopilot, Trainer
+from diflux.ui.app import DifluxApp
+from diflux.ui.launch import config_for_station, open_journal, simulated_backend
+from diflux.ui.summary_screen import SummaryScreen
+
+
+async def _session(tmp_path):
+    errors = InstrumentErrors.from_arcmin(3.0, -4.0, 12.0, 1.0)
+    backend, sim = simulated_backend(seed=4, errors=errors)
+    cfg = config_for_station(sim.station, sim.pillar, capture_window=0.3)
+    journal, _, _ = open_journal(tmp_path, None)
+    trainer = Trainer(sim, ["misread"], seed=4)
+    app = DifluxApp(backend, journal, tmp_path / "out", config=cfg, scheme_name="adjust-s-ab",
+                    training=trainer)  # fmt: skip
+    pilot_log = []
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.press("f10")  # accept the set-up
+        await pilot.pause(0.5)
+        # the live panel shows the simulated fluxgate through the driver
+        for _ in range(50):
+            if backend.latest("fluxgate") is not None:
+                break
+            await asyncio.sleep(0.1)
+        assert backend.latest("fluxgate").source == "fluxgate"
+        # the two mark readings by keys: sight the mark, take; transit, sight, take
+        await pilot.press("m", "enter")
+        await pilot.pause()
+        await pilot.press("t", "m", "enter")
+        await pilot.pause()
+        marks = [(round(mk.hz, 6), mk.v) for mk in app.measurement.marks]
+        hz0 = sim.hz_mark_left
+        assert marks == [(round(hz0, 6), 90.0), (round((hz0 + 180) % 360, 6), 270.0)]
+        # stale data: stall the fluxgate simulator; the capture is refused, nothing recorded
+        sim.faults["fluxgate"].stall(3.0)
+        await asyncio.sleep(1.6)
+        await pilot.press("enter")
+        for _ in range(100):
+            msg = str(app.screen.query_one("#message").render())
+            if "stale" in msg or "recorded" in msg:
+                break
+            await asyncio.sleep(0.05)
+        assert "stale" in msg, msg
+        assert not app.measurement.readings
+        await asyncio.sleep(2.0)  # the stall ends
+        ap = Autopilot()
+        await ap.run(pilot)
+        pilot_log = ap.log
+        assert isinstance(app.screen, SummaryScreen)
+    return app, sim, pilot_log
+
+
+def test_autopilot_session_through_the_drivers(tmp_path):
+    app, sim, log = asyncio.run(_session(tmp_path))
+    m = app.measurement
+    assert any(x.startswith("redo") for x in log), log
+    # the blunder was injected, flagged and redone; nothing deleted
+    assert len(m.blunders) == 1
+    (bad,) = m.blunders
+    assert not m.reading(bad).active
+    assert len(m.readings) == 13 and len(m.active_readings) == 12
+    # readings come from the driver: a window of samples, variometer and F at the reading time
+    for r in m.readings:
+        assert r.source == "fluxgate" and r.n >= 2 and r.s_std is not None
+        assert {"h", "e", "z", "f"} <= set(r.aux)
+        assert abs(r.s) < 40.0 or r.id == bad  # S nulled (the blunder's S is nulled too)
+    # instrument status changes are journaled
+    events = read_journal(tmp_path / "journal.jsonl").events
+    assert any(e["type"] == "status" and e["instrument"] == "fluxgate" for e in events)
+    assert Measurement.from_events(events).to_session_mapping() == m.to_session_mapping()
+    # the saved session evaluates to the simulator's truth
+    session = json.loads((tmp_path / "out" / "session.json").read_text())
+    res = evaluate(session).as_dict()
+    t0 = parse_iso(res["reference_time"]).timestamp()
+    truth = sim.truth(t0)
+    std = res["std"]
+    assert abs(res["D"] - math.degrees(truth.D)) < 5 * std["D"] + 1 / 3600
+    assert abs(res["I"] - math.degrees(truth.I)) < 5 * std["I"] + 1 / 3600
+    assert abs(res["delta"] * 60 - 3.0) < 0.1 and abs(res["epsilon"] * 60 + 4.0) < 0.1
+    assert abs(res["s_offset"] - 12.0) < 0.5
+    tb = sim.base_values(t0)["variometer"]
+    assert abs(res["baseline"]["H"] - tb["HB"]) < 0.5
+    assert abs(res["baseline"]["Z"] - tb["ZB"]) < 0.5
+    score = json.loads((tmp_path / "out" / "result.json").read_text())["training"]
+    assert score["blunders caught (redone)"] == 1
+    assert abs(score["D error (arcsec)"]) < 3.0
+    report = (tmp_path / "out" / "report.md").read_text()
+    assert "## Base values" in report and "## Training score" in report
