@@ -148,3 +148,21 @@ def test_fuzz_only_input_errors(cut, pos, junk):
             assert str(err).startswith("fuzz.min")
         else:
             assert len(s) >= 1 and s.times.dtype == np.dtype("datetime64[ms]")
+
+
+def test_zip_with_several_days_is_joined(tmp_path: Path):
+    a = _series(n=30, letters="HEZF")
+    b = _series(n=30, letters="HEZF")
+    b.times = b.times + np.timedelta64(1, "D")
+    z = tmp_path / "tst202403.min.zip"
+    with zipfile.ZipFile(z, "w") as zf:
+        zf.writestr("tst20240302vmin.min", _text(b))
+        zf.writestr("tst20240301vmin.min", _text(a))
+    s = read_iaga2002(z)
+    assert len(s) == 60 and (np.diff(s.times).astype(int) > 0).all()
+    np.testing.assert_allclose(s.values["H"][30:], b.values["H"])
+    with zipfile.ZipFile(tmp_path / "o.zip", "w") as zf:
+        zf.writestr("a.min", _text(a))
+        zf.writestr("b.min", _text(a))
+    with pytest.raises(InputError, match="overlap"):
+        read_iaga2002(tmp_path / "o.zip")

@@ -34,7 +34,8 @@ def looks_like_iaga2002(head: bytes) -> bool:
     return b"Format" in head[:200] and b"IAGA-2002" in head[:200].upper()
 
 
-def _read_bytes(path: Path) -> bytes:
+def _read_members(path: Path) -> list[tuple[str, bytes]]:
+    """(source name, content) of a plain file, or of every data file in a ``.zip``."""
     try:
         if path.suffix.lower() == ".zip":
             with zipfile.ZipFile(path) as zf:
@@ -42,8 +43,8 @@ def _read_bytes(path: Path) -> bytes:
                 if not names:
                     raise InputError("the zip archive is empty", source=str(path))
                 data_names = [n for n in names if n.lower().endswith((".sec", ".min", ".txt", ".iaga"))]
-                return zf.read((data_names or names)[0])
-        return path.read_bytes()
+                return [(f"{path}!{n}", zf.read(n)) for n in sorted(data_names or names[:1])]
+        return [(str(path), path.read_bytes())]
     except (OSError, zipfile.BadZipFile) as err:
         raise InputError(f"cannot read: {err}", source=str(path)) from None
 
@@ -51,10 +52,28 @@ def _read_bytes(path: Path) -> bytes:
 def read_iaga2002(path: str | Path) -> FieldSeries:
     """Read an IAGA-2002 file (plain or ``.zip``) into a :class:`FieldSeries`.
 
-    Raises :class:`InputError` naming the file and line on malformed content.
+    A zip archive may hold several files (e.g. the days of a month): they are joined in time
+    order and must record the same elements.  Raises :class:`InputError` naming the file (and
+    zip member) and line on malformed content.
     """
     p = Path(path)
-    return parse_iaga2002(_read_bytes(p), source=str(p))
+    parts = [parse_iaga2002(data, source=name) for name, data in _read_members(p)]
+    if len(parts) == 1:
+        return parts[0]
+    parts.sort(key=lambda s: s.times[0])
+    first = parts[0]
+    for s in parts[1:]:
+        if list(s.values) != list(first.values):
+            raise InputError(
+                f"{s.source} records {s.elements}, {first.source} {first.elements}", source=str(p)
+            )
+    times = np.concatenate([s.times for s in parts])
+    if (np.diff(times).astype(np.int64) <= 0).any():
+        raise InputError("the files in the archive overlap in time", source=str(p))
+    first.times = times
+    first.values = {k: np.concatenate([s.values[k] for s in parts]) for k in first.values}
+    first.source = str(p)
+    return first
 
 
 def _header_lines(data: bytes, source: str) -> tuple[dict[str, str], list[str], list[str], int, int]:
