@@ -59,7 +59,7 @@ class LivePanel(Horizontal):
             stale = d.s_age is not None and d.s_age > 1.0
             caption.update(f"S nT  STALE {d.s_age:.0f} s" if stale else "S nT (fluxgate)")
             digits.set_class(stale, "stale")
-        self.query_one("#trend", Sparkline).data = list(d.trend) or [0.0]
+        self.query_one("#trend", Sparkline).data = list(d.trend) or None
         parts = []
         if d.variometer:
             parts.append(" ".join(f"{k.upper()} {v:.1f}" for k, v in d.variometer.items()))

@@ -1,0 +1,30 @@
+"""Snapshots (pytest-textual-snapshot) of the main screens at 80x24, with a clock that stands
+still and manual S entry, so the screens are deterministic.  Update with --snapshot-update."""
+
+from __future__ import annotations
+
+from test_ui_manual import make_app, measure_until, wait_solved
+
+
+def test_setup_screen(snap_compare, tmp_path):
+    assert snap_compare(make_app(tmp_path), terminal_size=(80, 24))
+
+
+def test_measure_screen_with_live_solution_and_redo_flag(snap_compare, tmp_path):
+    async def run_before(pilot):
+        await pilot.press("f10")
+        await pilot.pause()
+        await measure_until(pilot, n_readings=12, blunder_at=6)
+        await wait_solved(pilot)
+        pilot.app.screen.query_one("#hz").focus()
+
+    assert snap_compare(make_app(tmp_path), terminal_size=(80, 24), run_before=run_before)
+
+
+def test_measure_screen_first_mark_in_gon(snap_compare, tmp_path):
+    async def run_before(pilot):
+        await pilot.press("f10")
+        await pilot.pause()
+
+    app = make_app(tmp_path, unit="gon", ab=False)
+    assert snap_compare(app, terminal_size=(80, 24), run_before=run_before)
