@@ -203,3 +203,14 @@ def test_fuzz_only_input_errors_and_valid_sessions(data):
         else:
             assert len(s["readings"]) in (16, 17) and np.isfinite(s["mark"]["azimuth"])
             load_session(s)  # what the importer lets through, the core accepts
+
+
+def test_without_expected_field_the_convention_is_kept_with_a_warning():
+    """No station coordinates, no expected field: nothing can check the mark faces."""
+    text = _example_text() + "PPM:\n2018-08-29_07:42:00  48622.8\n"
+    text = text.replace("PPM:\nResult:\n", "Result:\n")
+    di = parse_magpy_di(text, "x.txt")
+    assert di.ppm
+    s, w = magpy_to_session(di, station="ZZZ")
+    assert any("not checked against the expected field" in x for x in w)
+    assert [m["v"] for m in s["mark"]["readings"]][:4] == [270.0, 270.0, 90.0, 90.0]

@@ -145,19 +145,25 @@ def mark_face_swapped(
 ) -> tuple[bool, str | None]:
     """Decide with the expected field whether the mark faces of ``session`` must be swapped.
 
-    Both face assignments fit the readings equally well (the field turns by 180 deg about the
-    vertical, at I = 81 deg only 18 deg away); the one whose solution lies nearer the expected
-    field wins when it is nearer by more than ``tolerance_deg``.  The solutions come from the
-    evaluation core; where it cannot run, the plane fit through the mark-referenced pointing
-    vectors is used.  ``expected`` (D, I in degrees) may be None: the core then uses IGRF at the
-    session's station.  Returns ``(swap, message)``; the message is for a warning.
+        Both face assignments fit the readings equally well (the field turns by 180 deg about the
+        vertical, at I = 81 deg only 18 deg away); the one whose solution lies nearer the expected
+        field wins when it is nearer by more than ``tolerance_deg``.  The solutions come from the
+        evaluation core; where it cannot run, the plane fit through the mark-referenced pointing
+        vectors is used.  ``expected`` (D, I in degrees) may be None: the core then uses IGRF at the
+        session's station.  Returns ``(swap, message)``; the message is for a warning (also when
+    no expected field was available to check the file's convention).
     """
+    unchecked = (
+        "mark faces as the file's convention, not checked against the expected field (none "
+        "known, or the set could not be evaluated; give --expected-field D I or station "
+        "coordinates)"
+    )
     got = _solved_angles(session, expected)
     if got is not None:
         a_kept, a_swap, exp = got
     else:
         if expected is None:
-            return False, None
+            return False, unchecked
         a_kept = line_angle_to_expected(session, expected)
         a_swap = line_angle_to_expected(swap_mark_faces(session), expected)
         if a_kept is None or a_swap is None:

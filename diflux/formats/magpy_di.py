@@ -346,11 +346,14 @@ def magpy_to_session(
     if swap:
         session = facecheck.swap_mark_faces(session)
         warnings.append(f"{src}: {msg}")
-    elif not face_from_file:
-        warnings.append(
-            f"{src}: the declination lines do not tell the face of the mark's 'up' readings; "
-            "taken as face left" + ("" if expected is None else " (consistent with the expected field)")
-        )
+    else:
+        if not face_from_file:
+            warnings.append(
+                f"{src}: the declination lines do not tell the face of the mark's 'up' readings; "
+                "taken as face left" + ("" if msg else " (consistent with the expected field)")
+            )
+        if msg:
+            warnings.append(f"{src}: {msg}")
     return session, warnings
 
 

@@ -236,4 +236,6 @@ def _session(
     if swap:
         session = facecheck.swap_mark_faces(session)
         warnings.append(f"{src}: {where}: {msg}")
+    elif msg:
+        warnings.append(f"{src}: {where}: {msg}")
     return session, warnings

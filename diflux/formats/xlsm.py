@@ -210,6 +210,8 @@ def _read(wb, src: str, station: str | None, expected_field) -> tuple[dict, list
     if swap:
         session = facecheck.swap_mark_faces(session)
         warnings.append(f"{src}: {msg}")
+    elif msg:
+        warnings.append(f"{src}: {msg}")
     return session, warnings
 
 
