@@ -118,3 +118,36 @@ def test_minute_and_xyz_variometers_agree_with_the_second_data(tmp_path: Path):
     assert res["xyz"]["baseline"]["orientation"] == "XYZ"
     assert res["xyz"]["D"] == pytest.approx(res["sec"]["D"], abs=2e-5)
     assert res["xyz"]["I"] == pytest.approx(res["sec"]["I"], abs=2e-5)
+
+
+def test_usgs_json_with_two_sets_gives_numbered_sessions(tmp_path: Path, capsys):
+    ded = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "usgs"
+    sessions = [json.loads(_need(ded / f"DED-{n}.session.json").read_text())
+                for n in ("20140952243", "20140952332")]  # fmt: skip
+    readings = []
+    for s in sessions:
+        var = {v["time"]: v for v in s["variometer"]["samples"]}
+        sca = {v["time"]: v["f"] for v in s["scalar"]["samples"]}
+        ms = [{"type": ("First" if i < 4 else "Second") + ("MarkUp" if m["v"] > 180 else "MarkDown"),
+               "angle": m["hz"]} for i, m in enumerate(s["mark"]["readings"])]  # fmt: skip
+        for r in s["readings"]:
+            typ = r["label"].replace("Scale", "")
+            d = typ in ("WestDown", "EastDown", "WestUp", "EastUp")
+            v = var[r["time"]]
+            ms.append({"type": typ, "angle": r["hz"] if d else r["v"], "time": r["time"],
+                       "residual": r["s"], "h": v["h"], "e": v["e"], "z": v["z"],
+                       "f": sca.get(r["time"])})  # fmt: skip
+        ms.append({"type": "Meridian", "angle": s["readings"][8]["hz"]})
+        readings.append({"measurements": ms})
+    doc = {"data": [{"observatory": "DED", "mark": {"azimuth": sessions[0]["mark"]["azimuth"]},
+                     "readings": readings}]}  # fmt: skip
+    src = tmp_path / "ded-web.json"
+    src.write_text(json.dumps(doc))
+    out = tmp_path / "ded.session.json"
+    assert main(["import", "auto", str(src), "-o", str(out)]) == 0
+    names = capsys.readouterr().out.split()
+    assert [Path(n).name for n in names] == ["ded-1.session.json", "ded-2.session.json"]
+    from diflux import evaluate
+
+    for n, s in zip(names, sessions, strict=True):
+        assert evaluate(n).D == pytest.approx(evaluate(s).D, abs=1e-9)
