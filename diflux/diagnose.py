@@ -195,6 +195,8 @@ def diagnose(
     improvement: float = 0.5,
     worst: int = 4,
     expected_sigma: float = EXPECTED_SIGMA_NT,
+    expected_field: tuple[float, float] | None = None,
+    only_if_needed: bool = True,
 ) -> list[dict]:
     """Try the known recording blunders on a session; the ones that make it consistent.
 
@@ -209,18 +211,24 @@ def diagnose(
     (``readings``: indices into the session's readings; ``result``: the corrected
     evaluation's D, I, F, H, Z, delta, epsilon, s_offset, sigma_s, std, baseline, converged,
     status, warnings), best first: lowest sigma_S after, then fewest readings changed.
-    The session itself is never changed.
+    The session itself is never changed.  ``expected_field`` (D, I in degrees) overrides the
+    session's and IGRF, as in ``evaluate``.  With ``only_if_needed`` (default) a set whose
+    sigma_S is below 3 x ``expected_sigma`` and whose field lies within 10 deg of the expected
+    one is left alone (an empty list, no time spent).
     """
     from diflux.errors import DifluxError  # noqa: PLC0415
     from diflux.evaluate import evaluate  # noqa: PLC0415
 
     m = _load_mapping(session_mapping)
-    base = evaluate(m, keep_all=True)
+    base = evaluate(m, keep_all=True, expected_field=expected_field)
     exp = base.expected
     bd = base.as_dict()
     before = bd.get("sigma_s")
     if before is None or not math.isfinite(before):
         before = math.inf
+    far = _angle_to(bd, exp)
+    if only_if_needed and before <= 3 * expected_sigma and not far > 10.0:
+        return []
     res = _as_dict(result) if result is not None else bd
     resid = [(abs(r.get("studentized") or r.get("residual") or 0.0), r["index"])
              for r in res.get("readings", []) if r.get("residual") is not None]  # fmt: skip

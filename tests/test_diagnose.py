@@ -41,7 +41,8 @@ def _check(session, kind, readings, truth):
 def test_clean_set_needs_no_diagnosis(clean):
     s, _ = clean
     assert not needs_diagnosis(evaluate(s))
-    assert diagnose(s) == []
+    assert diagnose(s) == []  # left alone
+    assert diagnose(s, only_if_needed=False) == []  # and no hypothesis is a false alarm
 
 
 def test_block_of_horizontal_readings_180_off(clean):
@@ -98,3 +99,20 @@ def test_report_lines(clean):
     assert lines[0].startswith("Diagnosis (nothing was changed")
     assert "reading 2" in lines[1] and "misread_1deg" in lines[1] and "->" in lines[1]
     assert "no known recording blunder" in diagnosis_lines([])[0]
+
+
+def test_evaluate_command_reports_the_diagnosis(clean, tmp_path, capsys):
+    import json
+
+    from diflux.cli import main
+
+    s, truth = clean
+    m = copy.deepcopy(s)
+    m["readings"][9]["v"] += 10.0 / 60.0
+    p = tmp_path / "blunder.session.json"
+    p.write_text(json.dumps(m))
+    assert main(["evaluate", str(p), "--diagnose", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    best = out["diagnosis"][0]
+    assert best["kind"] == "misread_10min" and best["readings"] == [9]
+    assert best["result"]["I"] == pytest.approx(truth.I, abs=0.01)
