@@ -39,7 +39,8 @@ SERIES_SUFFIXES = (".sec", ".min", ".zip", ".cdf")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("dir", metavar="DIR", help="archive directory (searched recursively)")
+    p.add_argument("dir", metavar="DIR", nargs="?", default=".",
+                   help="archive directory, searched recursively (default: the current one)")  # fmt: skip
     p.add_argument("--out", metavar="RESULTS.csv", default="results.csv",
                    help="results table (default results.csv; .jsonl for JSON lines)")  # fmt: skip
     p.add_argument("--blv", metavar="FILE",

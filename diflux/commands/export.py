@@ -26,6 +26,8 @@ FORMAT is one of
           Q-Q plot with the Shapiro-Wilk test per session; with several sessions also the
           collimation/offset history per instrument and the base values over time.
 
+Without SESSION the bundled example session is exported.
+
 Example:
   diflux export blv 2018/*.session.json --station WIC -o wic2018.blv
   diflux export csv a.session.json b.session.json -o results.csv
@@ -35,7 +37,8 @@ Example:
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("format", metavar="FORMAT", choices=["blv", "csv", "json", "magpy", "plots"],
                    help="blv, csv, json, magpy or plots")  # fmt: skip
-    p.add_argument("sessions", metavar="SESSION", nargs="+", help="session files (JSON/YAML)")
+    p.add_argument("sessions", metavar="SESSION", nargs="*",
+                   help="session files (JSON/YAML); default: the bundled example session")  # fmt: skip
     p.add_argument("-o", "--output", metavar="FILE", help="output file (default: stdout)")
     p.add_argument("--station", metavar="CODE", help="IAGA code for BLV (default: the sessions')")
     p.add_argument("--year", type=int, help="year of the BLV file (default: the first set's)")
@@ -65,6 +68,18 @@ def evaluate_many(paths: list[str], keep_all: bool = False):
 
 def run(args: argparse.Namespace) -> int:
     from diflux.errors import InputError  # noqa: PLC0415
+
+    if not args.sessions:
+        from importlib import resources  # noqa: PLC0415
+
+        example = resources.files("diflux").joinpath("data", "example-session.yaml")
+        with resources.as_file(example) as path:
+            args.sessions = [str(path)]
+            return _run(args, InputError)
+    return _run(args, InputError)
+
+
+def _run(args: argparse.Namespace, InputError) -> int:  # noqa: N803
 
     out = Path(args.output) if args.output else None
     failures = 0
