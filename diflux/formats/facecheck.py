@@ -5,8 +5,10 @@ zero-field sets carry no field sense.  Swapping the mark face turns every mark-r
 pointing direction by 180 deg about the vertical: the set then fits (D + 180, I) exactly as
 well, so only the expected field (IGRF or the station's approximate D, I) can decide.
 
-:func:`mark_face_swapped` fits the plane through the pointing vectors (seed 3.1.4) for both
-face assignments and reports which one puts the field line nearer the expected field.
+:func:`mark_face_swapped` evaluates the set with both face assignments (the evaluation
+core; the plane fit through the pointing vectors, seed 3.1.4, where the core cannot run) and
+reports which one puts the field nearer the expected field.  Meridian-referenced inclination
+readings (``meridian: true``) follow the solved D, so there too the swap is D + 180.
 """
 
 from __future__ import annotations
