@@ -38,7 +38,7 @@ def test_archive_with_failures_listed_and_rest_evaluated(tmp_path: Path, capsys)
     root = _archive(tmp_path)
     out = tmp_path / "results.csv"
     rc = main(["batch", str(root), "--out", str(out), "--blv", str(tmp_path / "x{year}.blv"),
-               "--progress", "on"])  # fmt: skip
+               "--progress", "on", "--plots", str(tmp_path / "plots")])  # fmt: skip
     assert rc == 1
     rows = read_results_csv(out)
     by = {Path(r["source"]).name: r for r in rows}
@@ -55,6 +55,9 @@ def test_archive_with_failures_listed_and_rest_evaluated(tmp_path: Path, capsys)
     assert err.count("failed: ") == 2 and "[####" in err
     b = read_blv(tmp_path / "x2018.blv")
     assert len(b.observed) == len(rows) - 2
+    hist = json.loads((tmp_path / "plots" / "history.json").read_text())
+    assert len(hist["baseline_history"]["time"]) == len(rows) - 2
+    assert (tmp_path / "plots" / "instrument_history.png").read_bytes()[:4] == b"\x89PNG"
 
 
 def test_parallel_gives_the_same_rows(tmp_path: Path):

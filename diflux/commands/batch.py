@@ -52,6 +52,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--station", metavar="CODE", help="station code for imported sets and BLV")
     p.add_argument("--combine-days", action="store_true",
                    help="evaluate the sets of one station and day as one combined data set")  # fmt: skip
+    p.add_argument("--plots", metavar="DIR",
+                   help="also write the collimation/offset history per instrument and the base "
+                        "values over time (PNG + history.json) into DIR")  # fmt: skip
     p.add_argument("--keep-all", action="store_true", help="no outlier rejection")
     p.add_argument("--jobs", type=int, default=1, metavar="N",
                    help="worker processes (default 1; 0 = one per CPU)")  # fmt: skip
@@ -287,11 +290,17 @@ def _row_and_blv(source: str, set_name: str, res: dict, session: dict) -> tuple[
     from diflux.formats.results_csv import result_row  # noqa: PLC0415
 
     row = result_row(source, res, set_name)
-    blv = None
-    if res.get("baseline") and res.get("converged"):
-        blv = {k: res.get(k) for k in ("reference_time", "H", "F", "baseline")}
-        blv["station"] = _station_code(session)
-    return row, blv
+    summary = None
+    if res.get("converged"):  # what BLV files and history plots need, nothing more
+        summary = {k: res.get(k) for k in ("reference_time", "H", "F", "baseline", "delta",
+                                            "epsilon", "s_offset")}  # fmt: skip
+        std = res.get("std") or {}
+        summary["std"] = {k: std.get(k) for k in ("delta", "epsilon", "s_offset")}
+        summary["station"] = _station_code(session)
+        summary["instrument"] = (
+            "/".join(str(session[k]) for k in ("theodolite", "fluxgate") if session.get(k)) or "instrument"
+        )
+    return row, summary
 
 
 def evaluate_path(args: tuple) -> list[tuple[dict, dict | None]]:
@@ -409,8 +418,9 @@ def run_batch(
     keep_all: bool = False,
     jobs: int = 1,
     progress: bool = False,
+    plots: str | Path | None = None,
 ) -> dict:
-    """Evaluate an archive; returns a summary ``{sets, failed, failures, blv_files, seconds}``."""
+    """Evaluate an archive; returns ``{sets, failed, failures, blv_files, plot_files, seconds}``."""
     from diflux.errors import InputError  # noqa: PLC0415
     from diflux.formats.results_csv import ResultsWriter  # noqa: PLC0415
 
@@ -446,9 +456,30 @@ def run_batch(
                     blv_rows.append(b)
             bar.step(nf)
     bar.close()
-    blv_files = _write_blvs(blv, blv_rows, station, root) if blv else []
+    with_base = [b for b in blv_rows if b.get("baseline")]
+    blv_files = _write_blvs(blv, with_base, station, root) if blv else []
+    plot_files = _write_plots(Path(plots), blv_rows) if plots and blv_rows else []
     return {"sets": n_sets, "failed": len(failures), "failures": failures,
-            "blv_files": blv_files, "seconds": time.perf_counter() - t0}  # fmt: skip
+            "blv_files": blv_files, "plot_files": plot_files,
+            "seconds": time.perf_counter() - t0}  # fmt: skip
+
+
+def _write_plots(out: Path, rows: list[dict]) -> list[str]:
+    """Instrument and base-value histories of the archive (PNG + history.json)."""
+    import json  # noqa: PLC0415
+
+    from diflux import plots as pl  # noqa: PLC0415
+
+    out.mkdir(parents=True, exist_ok=True)
+    rows = sorted(rows, key=lambda r: str(r.get("reference_time")))
+    data = {"instrument_history": pl.instrument_history(rows, out / "instrument_history.png")}
+    names = [out / "instrument_history.png"]
+    with_base = [r for r in rows if r.get("baseline")]
+    if with_base:
+        data["baseline_history"] = pl.baseline_history(with_base, out / "baseline_history.png")
+        names.append(out / "baseline_history.png")
+    (out / "history.json").write_text(json.dumps(data, indent=1), encoding="utf-8")
+    return [str(n) for n in names] + [str(out / "history.json")]
 
 
 def _map(worker, tasks: list, jobs: int) -> Iterator:
@@ -493,13 +524,13 @@ def run(args: argparse.Namespace) -> int:
     summary = run_batch(
         Path(args.dir), Path(args.out), args.blv,
         Path(args.variometer) if args.variometer else None, args.station, args.combine_days,
-        args.keep_all, args.jobs, enabled,
+        args.keep_all, args.jobs, enabled, args.plots,
     )  # fmt: skip
     for f in summary["failures"]:
         print(f"diflux batch: failed: {f}", file=sys.stderr)
     ok = summary["sets"] - summary["failed"]
     print(f"{ok} of {summary['sets']} sets evaluated in {summary['seconds']:.1f} s -> {args.out}"
-          + "".join(f", {b}" for b in summary["blv_files"]))  # fmt: skip
+          + "".join(f", {b}" for b in summary["blv_files"] + summary["plot_files"][-1:]))  # fmt: skip
     if summary["sets"] == 0:
         print(f"diflux batch: no DI sets found under {args.dir}", file=sys.stderr)
         return 2
