@@ -37,6 +37,11 @@ from diflux.measurement import (
 from diflux.ui.widgets import LiveData, LivePanel, TheodoliteControl, residual_bar, solution_text
 
 TREND_POINTS = 60
+PLOT_WIDTH = 13
+#: Residual table columns: key and fixed width (fixed widths: no re-measuring on updates).
+COLUMNS = [("#", 3), ("position", 10), ("time", 9), ("Hz", 9), ("V", 9), ("S nT", 7),
+           ("res nT", 7), ("plot", PLOT_WIDTH), ("note", 6)]  # fmt: skip
+COLUMN_LABELS = {"note": ""}
 
 
 class Captured(Message):
@@ -102,6 +107,7 @@ class MeasureScreen(Screen):
         self.busy_capture = False
         self.token = 0
         self.solved_token = -1
+        self.shown_rows: dict[str, tuple[str, ...]] = {}
 
     # -- layout ------------------------------------------------------------------------------
 
@@ -120,12 +126,13 @@ class MeasureScreen(Screen):
             yield TheodoliteControl(id="theo")
         yield Static("", id="message")
         yield Static("", id="solution")
-        yield DataTable(id="residuals", cursor_type="row", zebra_stripes=True)
+        yield DataTable(id="residuals", cursor_type="row", zebra_stripes=True, cell_padding=0)
         yield Footer()
 
     def on_mount(self) -> None:
         table = self.query_one("#residuals", DataTable)
-        table.add_columns("#", "position", "time", "Hz", "V", "S nT", "res nT", "plot", "")
+        for key, width in COLUMNS:
+            table.add_column(COLUMN_LABELS.get(key, key), width=width, key=key)
         self.set_interval(0.1, self.poll)
         self.refresh_all()
         theo = self.theo
@@ -150,11 +157,12 @@ class MeasureScreen(Screen):
     def poll(self) -> None:
         be = self.app.backend
         now = be.now()
-        d = LiveData(now=now, status=be.status())
+        d = LiveData(now=float(int(now)), status=be.status())
         s = be.latest("fluxgate")
         if s is not None and "s" in s.values:
             d.s = float(s.values["s"])
-            d.s_age = now - s.time.timestamp()
+            age = now - s.time.timestamp()
+            d.s_age = 0.0 if age < 1.0 else float(round(age))  # whole seconds: fewer repaints
             if not self.trend or self.trend[-1] != d.s:
                 self.trend.append(d.s)
         d.trend = list(self.trend)
@@ -201,25 +209,21 @@ class MeasureScreen(Screen):
         self.query_one("#guide", Static).update(head + body)
         self.sub_title = f"{m.config.station_code}  {m.scheme.name if m.scheme else ''}  [{unit}]"
 
-    def refresh_table(self) -> None:
+    def table_rows(self) -> dict[str, tuple[str, ...]]:
+        """Cell texts of the residual table, by reading id."""
         m, sol = self.m, self.solution
-        table = self.query_one("#residuals", DataTable)
-        keep = table.cursor_row
-        table.clear()
         res = sol.residuals if sol else {}
         vals = [abs(v) for k, v in res.items() if m.reading(k) and m.reading(k).active]
         scale = max([5.0] + vals)
+        rows = {}
         for r in m.readings:
-            flag = ""
-            if not r.active:
-                flag = f"\u2192 {r.superseded_by}"
-            elif sol and r.id in sol.flagged:
-                flag = "[b red]REDO[/]"
+            flagged = bool(sol and r.active and r.id in sol.flagged)
+            flag = f"\u2192 {r.superseded_by}" if not r.active else ("REDO" if flagged else "")
             res_v = res.get(r.id)
             res_t = f"{res_v:+.1f}" if res_v is not None else ""
-            if sol and r.id in sol.flagged:
-                res_t = f"[b red]{res_t}[/]"
-            table.add_row(
+            if flagged:
+                res_t, flag = f"[b red]{res_t}[/]", f"[b red]{flag}[/]"
+            rows[str(r.id)] = (
                 str(r.id),
                 r.label,
                 r.time[11:19],
@@ -227,12 +231,28 @@ class MeasureScreen(Screen):
                 f"{r.v:.4f}",
                 f"{r.s:.1f}",
                 res_t,
-                residual_bar(res_v if r.active else None, scale),
+                residual_bar(res_v if r.active else None, scale, PLOT_WIDTH),
                 flag,
-                key=str(r.id),
             )
-        if table.row_count:
-            table.move_cursor(row=min(max(keep, 0), table.row_count - 1), animate=False)
+        return rows
+
+    def refresh_table(self) -> None:
+        """Update only the cells that changed (a full rebuild repaints the whole table)."""
+        table = self.query_one("#residuals", DataTable)
+        rows = self.table_rows()
+        added = False
+        for key, cells in rows.items():
+            old = self.shown_rows.get(key)
+            if old is None:
+                table.add_row(*cells, key=key)
+                added = True
+            else:
+                for col, (a, b) in enumerate(zip(old, cells, strict=True)):
+                    if a != b:
+                        table.update_cell(key, COLUMNS[col][0], b)
+        self.shown_rows = rows
+        if added and not table.has_focus:
+            table.move_cursor(row=table.row_count - 1, animate=False)  # show the newest reading
 
     def redo_alert(self) -> str:
         """ "REDO NOW" text for the flagged readings not yet redone (empty when none)."""
@@ -414,8 +434,8 @@ class MeasureScreen(Screen):
         for wid in ("hz", "v", "s"):
             self.query_one(f"#{wid}", Input).value = ""
         self.show_message(text)
-        self.request_solve()
-        self.refresh_all()
+        self.refresh_guide()
+        self.request_solve()  # the table follows with the solution (or at once below 5)
 
     # -- theodolite ------------------------------------------------------------------------------
 

@@ -36,7 +36,7 @@ class LiveData:
 class LivePanel(Horizontal):
     """Fluxgate reading in large digits with its trend, variometer, F, UTC and status."""
 
-    data: reactive[LiveData] = reactive(LiveData, always_update=True, init=False)
+    data: reactive[LiveData] = reactive(LiveData, init=False)
 
     def compose(self) -> ComposeResult:
         with Vertical(id="s-box"):
@@ -56,7 +56,7 @@ class LivePanel(Horizontal):
             caption.update("S: no fluxgate output (type S)")
         else:
             digits.update(f"{d.s:8.1f}")
-            stale = d.s_age is not None and d.s_age > 1.0
+            stale = d.s_age is not None and d.s_age >= 1.0
             caption.update(f"S nT  STALE {d.s_age:.0f} s" if stale else "S nT (fluxgate)")
             digits.set_class(stale, "stale")
         self.query_one("#trend", Sparkline).data = list(d.trend) or None
