@@ -18,7 +18,7 @@ from textual.binding import Binding
 from textual.containers import Horizontal
 from textual.message import Message
 from textual.screen import ModalScreen, Screen
-from textual.widgets import DataTable, Footer, Header, Input, Label, Static
+from textual.widgets import DataTable, Header, Input, Label, Static
 
 from diflux.angles import TO_DEG
 from diflux.errors import DifluxError, InputError
@@ -34,7 +34,15 @@ from diflux.measurement import (
     quality_verdict,
     solve,
 )
-from diflux.ui.widgets import LiveData, LivePanel, TheodoliteControl, residual_bar, solution_text
+from diflux.ui.widgets import (
+    LiveData,
+    LivePanel,
+    StableFooter,
+    TheodoliteControl,
+    residual_bar,
+    set_text,
+    solution_text,
+)
 
 TREND_POINTS = 60
 PLOT_WIDTH = 13
@@ -127,7 +135,7 @@ class MeasureScreen(Screen):
         yield Static("", id="message")
         yield Static("", id="solution")
         yield DataTable(id="residuals", cursor_type="row", zebra_stripes=True, cell_padding=0)
-        yield Footer()
+        yield StableFooter()
 
     def on_mount(self) -> None:
         table = self.query_one("#residuals", DataTable)
@@ -206,8 +214,10 @@ class MeasureScreen(Screen):
                 body += f" (mark azimuth {m.config.mark_azimuth:.4f}\u00b0)"
         else:
             body = "  F10 saves the session and the report"
-        self.query_one("#guide", Static).update(head + body)
-        self.sub_title = f"{m.config.station_code}  {m.scheme.name if m.scheme else ''}  [{unit}]"
+        set_text(self.query_one("#guide", Static), head + body)
+        title = f"{m.config.station_code}  {m.scheme.name if m.scheme else ''}  [{unit}]"
+        if self.sub_title != title:
+            self.sub_title = title
 
     def table_rows(self) -> dict[str, tuple[str, ...]]:
         """Cell texts of the residual table, by reading id."""
@@ -271,7 +281,7 @@ class MeasureScreen(Screen):
         shown = f"[b red]{text}[/]" if error else text
         if alert and alert not in text:
             shown = f"[b red]{alert}[/]  {shown}"
-        self.query_one("#message", Static).update(shown)
+        set_text(self.query_one("#message", Static), shown)
 
     # -- live solve (worker) -------------------------------------------------------------------
 
@@ -280,8 +290,9 @@ class MeasureScreen(Screen):
         if len(self.m.active_readings) < MIN_READINGS:
             self.solution = None
             n = len(self.m.active_readings)
-            self.query_one("#solution", Static).update(
-                f"live solution from the {MIN_READINGS}th reading ({n} so far)"
+            set_text(
+                self.query_one("#solution", Static),
+                f"live solution from the {MIN_READINGS}th reading ({n} so far)",
             )
             self.solved_token = self.token
             self.refresh_all()
@@ -303,12 +314,12 @@ class MeasureScreen(Screen):
         self.solved_token = msg.token
         sol = msg.solution
         if sol.ok:
-            self.query_one("#solution", Static).update(solution_text(sol.result, quality_verdict(sol)))
+            set_text(self.query_one("#solution", Static), solution_text(sol.result, quality_verdict(sol)))
         else:
-            self.query_one("#solution", Static).update(f"no solution: {sol.message}")
+            set_text(self.query_one("#solution", Static), f"no solution: {sol.message}")
         alert = self.redo_alert()
         if alert:
-            self.query_one("#message", Static).update(f"[b red]{alert}[/]")
+            set_text(self.query_one("#message", Static), f"[b red]{alert}[/]")
         self.refresh_all()
 
     # -- taking readings -----------------------------------------------------------------------

@@ -9,11 +9,12 @@ from textual.binding import Binding
 from textual.containers import Grid, Vertical
 from textual.message import Message
 from textual.screen import Screen
-from textual.widgets import Footer, Header, Input, Label, Select, Static
+from textual.widgets import Header, Input, Label, Select, Static
 
 from diflux.errors import InputError
 from diflux.measurement import SessionConfig
 from diflux.scheme import Scheme, offers_equatorial, scheme_by_name, suggest_alpha
+from diflux.ui.widgets import StableFooter
 
 SCHEMES = [
     ("adjust S horizontally (seed 4.2)", "adjust-s"),
@@ -88,7 +89,7 @@ class SetupScreen(Screen):
                     placeholder="path to a scheme file",
                 )
             yield Static("", id="setup-message")
-        yield Footer()
+        yield StableFooter()
 
     def _field_text(self) -> str:
         c = self.config

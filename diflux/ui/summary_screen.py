@@ -8,10 +8,10 @@ from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import VerticalScroll
 from textual.screen import Screen
-from textual.widgets import Footer, Header, Static
+from textual.widgets import Header, Static
 
 from diflux.measurement import Measurement, Solution, quality_verdict
-from diflux.ui.widgets import fmt_angle, solution_text
+from diflux.ui.widgets import StableFooter, fmt_angle, solution_text
 
 
 def summary_text(m: Measurement, sol: Solution, paths: dict[str, Path],
@@ -65,7 +65,7 @@ class SummaryScreen(Screen):
         yield Header()
         with VerticalScroll():
             yield Static(self.text, id="summary")
-        yield Footer()
+        yield StableFooter()
 
     def action_back(self) -> None:
         self.app.pop_screen()

@@ -15,9 +15,32 @@ from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
 from textual.message import Message
 from textual.reactive import reactive
-from textual.widgets import Digits, Sparkline, Static
+from textual.widgets import Digits, Footer, Sparkline, Static
 
 from diflux.angles import format_dms
+
+
+class StableFooter(Footer):
+    """The footer with the key bindings, recomposed only when the shown bindings change (the
+    stock footer rebuilds itself after every key press, which costs a repaint of its keys)."""
+
+    _signature: tuple | None = None
+
+    def bindings_changed(self, screen) -> None:
+        sig = tuple(
+            (b.key, b.action, enabled) for (_, b, enabled, _) in screen.active_bindings.values() if b.show
+        )
+        if sig == self._signature and self._bindings_ready:
+            return
+        self._signature = sig
+        super().bindings_changed(screen)
+
+
+def set_text(widget: Static, text: str) -> None:
+    """Update a fixed-size Static only when its text changed, without a layout pass."""
+    if getattr(widget, "_diflux_text", None) != text:
+        widget._diflux_text = text  # type: ignore[attr-defined]
+        widget.update(text, layout=False)
 
 
 @dataclass
@@ -53,11 +76,11 @@ class LivePanel(Horizontal):
         caption = self.query_one("#s-caption", Static)
         if d.s is None:
             digits.update("-----")
-            caption.update("S: no fluxgate output (type S)")
+            set_text(caption, "S: no fluxgate output (type S)")
         else:
             digits.update(f"{d.s:8.1f}")
             stale = d.s_age is not None and d.s_age >= 1.0
-            caption.update(f"S nT  STALE {d.s_age:.0f} s" if stale else "S nT (fluxgate)")
+            set_text(caption, f"S nT  STALE {d.s_age:.0f} s" if stale else "S nT (fluxgate)")
             digits.set_class(stale, "stale")
         self.query_one("#trend", Sparkline).data = list(d.trend) or None
         parts = []
@@ -65,7 +88,7 @@ class LivePanel(Horizontal):
             parts.append(" ".join(f"{k.upper()} {v:.1f}" for k, v in d.variometer.items()))
         if d.f is not None:
             parts.append(f"F {d.f:.1f}")
-        self.query_one("#field-line", Static).update("  ".join(parts) or "no variometer / F")
+        set_text(self.query_one("#field-line", Static), "  ".join(parts) or "no variometer / F")
         bad = [
             f"[b red]{name} {state}[/]" + (f" ({reason})" if reason else "")
             for name, (state, reason) in sorted(d.status.items())
@@ -77,9 +100,9 @@ class LivePanel(Horizontal):
             text = f"instruments: all {len(d.status)} ok"
         else:
             text = ", ".join(bad)
-        self.query_one("#status-line", Static).update(text)
+        set_text(self.query_one("#status-line", Static), text)
         now = datetime.fromtimestamp(d.now, UTC) if d.now else datetime.now(UTC)
-        self.query_one("#clock-line", Static).update(f"UTC {now:%Y-%m-%d %H:%M:%S}")
+        set_text(self.query_one("#clock-line", Static), f"UTC {now:%Y-%m-%d %H:%M:%S}")
 
 
 class TheodoliteControl(Static, can_focus=True):
