@@ -594,9 +594,9 @@ def quality_verdict(sol: Solution) -> str:
     if sol.flagged:
         return f"check: {len(sol.flagged)} reading(s) flagged for a redo"
     if sig <= 3.0:
-        return f"good (sigma_S {sig:.1f} nT)"
+        return f"good (sigma_S {sig:.2f} nT)"
     if sig <= 10.0:
-        return f"fair (sigma_S {sig:.1f} nT): disturbed field or timing?"
+        return f"fair (sigma_S {sig:.2f} nT): disturbed field or timing?"
     return f"poor (sigma_S {sig:.1f} nT): look for a blunder"
 
 

@@ -240,3 +240,31 @@ async def _no_fluxgate_asks_for_s_and_skip(tmp_path):
         assert "at least 5" in str(app.screen.query_one("#message").render())
     kinds = [e["type"] for e in read_journal(tmp_path / "journal.jsonl").events]
     assert kinds == ["journal", "session", "mark", "mark", "skip"]
+
+
+def test_measure_command_defaults_start_on_the_setup_screen(tmp_path, monkeypatch):
+    """``diflux measure --manual`` with no configuration: the bundled station, the expected
+    field from IGRF, the adjust-S scheme with a suggested alpha; Ctrl+Q leaves a journal."""
+    import diflux.ui.launch as launch
+    from diflux.cli import main
+
+    seen = {}
+
+    def run_app(app, autopilot=None, headless=False):
+        async def go():
+            async with app.run_test(size=(80, 24)) as pilot:
+                await pilot.pause()
+                seen["screen"] = type(app.screen).__name__
+                seen["field"] = str(app.screen.query_one("#setup-field").render())
+                seen["alpha"] = app.screen.query_one("#alpha", Input).value
+                await pilot.press("ctrl+q")
+
+        asyncio.run(go())
+        return 0
+
+    monkeypatch.setattr(launch, "run_app", run_app)
+    assert main(["measure", "--manual", "--out", str(tmp_path / "m")]) == 0
+    assert seen["screen"] == "SetupScreen"
+    assert "Station DFX: expected D" in seen["field"]
+    assert 10 <= float(seen["alpha"]) <= 22
+    assert (tmp_path / "m" / "journal.jsonl").exists()
