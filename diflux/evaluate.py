@@ -211,6 +211,7 @@ def evaluate(
         sigma_delta=ap["sigma_delta"] * RAD if "delta" in ap else None,
         eps=ap["epsilon"] * RAD if "epsilon" in ap else None,
         sigma_eps=ap["sigma_epsilon"] * RAD if "epsilon" in ap else None,
+        sigma_s=ap.get("sigma_s"),
     )
     used = ~sess.superseded
 
@@ -222,35 +223,56 @@ def evaluate(
         v0 = interpolate_samples(var.t, var.comp, np.array([sess.reference_time]), var.max_gap, sess.source)[
             0
         ]
-    scalar_v = None
+    scalar = None
     if sess.scalar_t is not None and var is not None:
-        scalar_v = _scalar_variometer(sess, warnings)
+        scalar = _scalar_variometer(sess, warnings)
 
     I_guess = (exp[1] if exp is not None else 60.0) * RAD
-    F_read, F0, F0_std = _carry_f(sess, None, vr, v0, scalar_v, I_guess, warnings)
+    D_guess = (exp[0] if exp is not None else 0.0) * RAD
+    F_read, F0, F0_std = _carry_f(sess, None, vr, v0, scalar, I_guess, D_guess, warnings)
 
     problem = Problem(
         phi, xi, sess.s, F_read, float(sess.sensor_sign), meridian=sess.meridian, apriori=apriori
     )
-    res = solve(problem, used, exp_b, not keep_all, alpha, min_outlier)
+    # with a variometer, outliers are judged only once the field changes are reduced
+    res = solve(problem, used, exp_b, not keep_all and var is None, alpha, min_outlier)
+    first = res
     bv = None
     if var is not None and res.ok:
-        # iterate: base values from the solution -> exact field at each reading -> re-solve
-        for _ in range(6):
-            bv = base_values(var.orientation, res.p[0], res.p[1], F0, v0)
-            D_r, I_r, B_r = field_from_variometer(bv, vr)
-            D_0, I_0, B_0 = field_from_variometer(bv, v0[None, :])
-            F_read, F0, F0_std = _carry_f(sess, bv, vr, v0, scalar_v, res.p[1], warnings)
-            problem = Problem(
-                phi, xi, sess.s, F_read, float(sess.sensor_sign),
-                dD=D_r - D_0[0], dI=I_r - I_0[0], meridian=sess.meridian, apriori=apriori,
-            )  # fmt: skip
-            prev = res.p
-            res = solve(problem, used, exp_b, not keep_all, alpha, min_outlier, p0=res.p)
-            if not res.ok or np.all(np.abs(res.p[:2] - prev[:2]) < 1e-10):
-                break
+
+        def reduced(res: SolveResult, mask: np.ndarray, reject: bool) -> tuple[SolveResult, Problem]:
+            """Iterate: base values from the solution -> exact field at each reading -> re-solve."""
+            nonlocal F_read, F0, F0_std
+            for _ in range(6):
+                bv = base_values(var.orientation, res.p[0], res.p[1], F0, v0)
+                D_r, I_r, _ = field_from_variometer(bv, vr)
+                D_0, I_0, _ = field_from_variometer(bv, v0[None, :])
+                F_read, F0, F0_std = _carry_f(sess, bv, vr, v0, scalar, res.p[1], res.p[0], warnings)
+                pr = Problem(
+                    phi, xi, sess.s, F_read, float(sess.sensor_sign),
+                    dD=D_r - D_0[0], dI=I_r - I_0[0], meridian=sess.meridian, apriori=apriori,
+                )  # fmt: skip
+                prev = res.p
+                res = solve(pr, mask, exp_b, reject, alpha, min_outlier, p0=res.p)
+                if not res.ok or np.all(np.abs(res.p[:2] - prev[:2]) < 1e-10):
+                    break
+            return res, pr
+
+        res, problem = reduced(res, used, False)
+        if res.ok and not keep_all:
+            screened, problem = reduced(res, used, True)
+            if screened.ok and not np.array_equal(screened.used, used):
+                # readings rejected: reduce once more with the base values of the clean set
+                res, problem = reduced(screened, screened.used, False)
+                res.used, res.reasons = screened.used, screened.reasons
+                res.studentized = np.where(screened.used, res.studentized, screened.studentized)
+            else:
+                res = screened
         if res.ok:
             bv = base_values(var.orientation, res.p[0], res.p[1], F0, v0)
+        # the sense of the field was decided by the first solve; keep what it said
+        res.sense_from = first.sense_from
+        res.warnings = first.warnings + [w for w in res.warnings if w not in first.warnings]
     elif var is None and len(np.unique(np.round(sess.t))) > 1:
         warnings.append("no variometer data: the field is taken as constant during the set")
 
@@ -266,7 +288,10 @@ def evaluate(
     )
     for i in np.flatnonzero(sess.superseded):
         res.reasons[i] = "superseded by a redo"
-    result.azimuth = np.degrees(problem.azimuth(*(res.p[:2] if res.ok else (0.0, 0.0)))) % 360.0
+    if res.ok:
+        result.azimuth = np.degrees(problem.azimuth(res.p[0], res.p[1])) % 360.0
+    else:  # meridian readings have no azimuth without a solution
+        result.azimuth = np.where(sess.meridian, np.nan, np.degrees(phi) % 360.0)
     warnings.extend(res.warnings)
     if res.ok:
         _check_expected(result, exp, exp_src, warnings)
@@ -290,18 +315,25 @@ def evaluate(
     return result
 
 
-def _scalar_variometer(sess: Session, warnings: list[str]) -> np.ndarray | None:
-    """Variometer at the scalar sample times (M, 3), or None when the variometer misses them."""
+def _scalar_variometer(sess: Session, warnings: list[str]) -> tuple[np.ndarray, np.ndarray] | None:
+    """Scalar samples inside the variometer data and the variometer there: (f (M,), comp (M, 3)),
+    or None when the variometer covers none of them."""
     var = sess.variometer
     inside = (sess.scalar_t >= var.t[0] - 0.5) & (sess.scalar_t <= var.t[-1] + 0.5)
-    if not inside.all():
-        warnings.append("some scalar samples lie outside the variometer data and were not used")
     if not inside.any():
+        warnings.append(
+            "the scalar samples lie outside the variometer data: F is interpolated between them, "
+            "not carried to the readings with the variometer"
+        )
         return None
-    sess.scalar_t = sess.scalar_t[inside]
-    sess.scalar_f = sess.scalar_f[inside]
-    labels = [f"scalar sample {j}" for j in range(sess.scalar_t.size)]
-    return interpolate_samples(var.t, var.comp, sess.scalar_t, var.max_gap, sess.source, labels=labels)
+    if not inside.all():
+        warnings.append(
+            f"{int((~inside).sum())} scalar samples lie outside the variometer data and were not used"
+        )
+    ts = sess.scalar_t[inside]
+    labels = [f"scalar sample {j}" for j in np.flatnonzero(inside)]
+    comp = interpolate_samples(var.t, var.comp, ts, var.max_gap, sess.source, labels=labels)
+    return sess.scalar_f[inside], comp
 
 
 def _carry_f(
@@ -309,8 +341,9 @@ def _carry_f(
     bv: BaseValues | None,
     vr: np.ndarray | None,
     v0: np.ndarray | None,
-    scalar_v: np.ndarray | None,
-    I: float,  # noqa: E741
+    scalar: tuple[np.ndarray, np.ndarray] | None,
+    I: float,
+    D: float,  # noqa: E741
     warnings: list[str],
 ) -> tuple[np.ndarray, float, float]:
     """F (nT) at each reading (N,) and at the reference time, incl. the pillar difference, and
@@ -328,15 +361,16 @@ def _carry_f(
         # before the first solve: first-order change along the field direction
         if sess.variometer.orientation == "HEZ":
             return math.cos(I) * comp[:, 0] + math.sin(I) * comp[:, 2]
-        return math.cos(I) * np.hypot(comp[:, 0], comp[:, 1]) + math.sin(I) * comp[:, 2]
+        horizontal = comp[:, 0] * math.cos(D) + comp[:, 1] * math.sin(D)
+        return math.cos(I) * horizontal + math.sin(I) * comp[:, 2]
 
-    if sess.variometer is not None and (scalar_v is not None or sess.scalar_t is None):
+    if sess.variometer is not None and (scalar is not None or sess.scalar_t is None):
         m_read = magnitude(vr)
         m_ref = magnitude(v0[None, :])[0]
-        if scalar_v is not None:
-            m_s = magnitude(scalar_v)
+        if scalar is not None:
+            m_s = magnitude(scalar[1])
             # F at the reference time from every scalar sample, then carried to the readings
-            at_ref = sess.scalar_f - m_s
+            at_ref = scalar[0] - m_s
             F0 = float(np.mean(at_ref)) + m_ref + dfp
             F0_std = float(np.std(at_ref, ddof=1) / np.sqrt(at_ref.size)) if at_ref.size > 1 else math.nan
         else:
@@ -349,11 +383,8 @@ def _carry_f(
         else:
             F = np.interp(sess.t, ts, fs)
         outside = (sess.t < ts[0] - 300) | (sess.t > ts[-1] + 300)
-        if outside.any() and "scalar F is extrapolated" not in " ".join(warnings):
-            warnings.append(
-                "scalar F is extrapolated to readings more than 5 min outside the scalar samples "
-                "(no variometer data to carry it)"
-            )
+        if outside.any() and not any("more than 5 min outside the scalar" in w for w in warnings):
+            warnings.append("F is taken from scalar samples more than 5 min outside some readings")
         F0 = float(np.interp(sess.reference_time, ts, fs))
         return F + dfp, F0 + dfp, math.nan
     return np.full(n, sess.field_f + dfp), sess.field_f + dfp, math.nan
@@ -365,7 +396,12 @@ def _check_expected(result: EvaluationResult, exp, src: str, warnings: list[str]
     b = field_unit_vector(result.solve.p[0], result.solve.p[1])
     be = field_unit_vector(exp[0] * RAD, exp[1] * RAD)
     ang = math.degrees(math.acos(float(np.clip(b @ be, -1, 1))))
-    if 10.0 < ang < 170.0:
+    if ang >= 170.0:
+        warnings.append(
+            f"the solved field points opposite to the expected field ({src}: D = {exp[0]:.1f}, "
+            f"I = {exp[1]:.1f}): check sensor_sign and the signs of S"
+        )
+    elif ang > 10.0:
         warnings.append(
             f"the solved field is {ang:.1f} deg away from the expected field ({src}: D = "
             f"{exp[0]:.1f}, I = {exp[1]:.1f}): check the mark azimuth, the angle unit and the faces"

@@ -15,8 +15,9 @@ def _dms_pm(value: float | None, std: float | None) -> str:
     return f"{format_dms(value)}{err}"
 
 
-def _num(x: float | None, fmt: str = ".1f", unit: str = "") -> str:
-    return "n/a" if x is None else f"{x:{fmt}}{unit}"
+def _num(x: float | None, fmt: str = ".1f", scale: float = 1.0) -> str:
+    """``x * scale`` formatted, or 'n/a' when there is no number."""
+    return "n/a" if x is None else f"{x * scale:{fmt}}"
 
 
 def text_report(result: EvaluationResult) -> str:
@@ -41,10 +42,8 @@ def text_report(result: EvaluationResult) -> str:
             f"   Z = {_num(d['Z'], '.1f')} ± {_num(st['Z'], '.2f')} nT",
             "",
             "Instrument",
-            f"  delta    = {_num(d['delta'] * 60 if d['delta'] is not None else None, '+.2f')}'"
-            f" ± {_num(st['delta'] * 60 if st['delta'] is not None else None, '.2f')}'",
-            f"  epsilon  = {_num(d['epsilon'] * 60 if d['epsilon'] is not None else None, '+.2f')}'"
-            f" ± {_num(st['epsilon'] * 60 if st['epsilon'] is not None else None, '.2f')}'",
+            f"  delta    = {_num(d['delta'], '+.2f', 60)}' ± {_num(st['delta'], '.2f', 60)}'",
+            f"  epsilon  = {_num(d['epsilon'], '+.2f', 60)}' ± {_num(st['epsilon'], '.2f', 60)}'",
             f"  S offset = {_num(d['s_offset'], '+.2f')} ± {_num(st['s_offset'], '.2f')} nT",
             f"  sigma_S  = {_num(d['sigma_s'], '.2f')} nT from {used} readings "
             f"({d['dof']} degrees of freedom)",
@@ -56,8 +55,8 @@ def text_report(result: EvaluationResult) -> str:
             if b["orientation"] == "HEZ":
                 lines += [
                     f"  HB = {_num(b['H'], '.2f')} ± {_num(bs['H'], '.2f')} nT",
-                    f"  DB = {_num(b['D'], '.5f')} deg = {_num(b['D'] * 60, '.2f')}' ± "
-                    f"{_num(bs['D'] * 60, '.3f')}'",
+                    f"  DB = {_num(b['D'], '.5f')} deg = {_num(b['D'], '.2f', 60)}' ± "
+                    f"{_num(bs['D'], '.3f', 60)}'",
                     f"  ZB = {_num(b['Z'], '.2f')} ± {_num(bs['Z'], '.2f')} nT",
                 ]
             else:

@@ -51,7 +51,7 @@ TOP_KEYS = {
 READING_KEYS = {"time", "hz", "v", "s", "label", "meridian", "face", "superseded", "s_std", "note"}
 MARK_READING_KEYS = {"hz", "v", "face", "time", "label"}
 STATION_KEYS = {"code", "name", "latitude", "longitude", "elevation"}
-EVAL_KEYS = {"keep_all", "outlier_threshold", "min_outlier_nT"}
+EVAL_KEYS = {"keep_all", "outlier_threshold", "min_outlier_nT"}  # outlier_threshold: level alpha
 
 
 @dataclass
@@ -185,6 +185,12 @@ def _angle(value: Any, unit: str, src: str, where: str, what: str, circle: bool 
     return deg
 
 
+def _flag(value: Any, src: str, where: str | None, what: str) -> bool:
+    if not isinstance(value, bool):
+        raise _fail(src, where, f"{what} = {value!r} must be true or false")
+    return value
+
+
 def _mapping(value: Any, src: str, where: str) -> Mapping:
     if not isinstance(value, Mapping):
         raise _fail(src, where, f"expected a mapping, got {type(value).__name__}")
@@ -295,8 +301,8 @@ def parse_session(d: Mapping, src: str = "session") -> Session:
         hz[i] = _angle(r["hz"], unit, src, where, "hz")
         v[i] = _angle(r["v"], unit, src, where, "v")
         s[i] = _number(r["s"], src, where, "s (nT)", -1e5, 1e5)
-        mer[i] = bool(r.get("meridian", False))
-        sup[i] = bool(r.get("superseded", False))
+        mer[i] = _flag(r.get("meridian", False), src, where, "meridian")
+        sup[i] = _flag(r.get("superseded", False), src, where, "superseded")
         if "face" in r:
             f = r["face"]
             if f not in ("left", "right"):
@@ -348,16 +354,20 @@ def parse_session(d: Mapping, src: str = "session") -> Session:
         samples = _list(sc.get("samples"), src, "scalar.samples")
         if not samples:
             raise _fail(src, "scalar.samples", "no samples")
-        st = np.empty(len(samples))
-        sf = np.empty(len(samples))
-        for j, smp in enumerate(samples):
-            w = f"scalar sample {j}"
-            smp = _mapping(smp, src, w)
-            _unknown(smp.keys(), {"time", "f"}, src, w)
-            if "time" not in smp or "f" not in smp:
-                raise _fail(src, w, "needs 'time' and 'f'")
-            st[j] = parse_time(smp["time"], src, w)
-            sf[j] = _number(smp["f"], src, w, "f (nT)", 1000, 100000)
+        fast = _samples_fast(samples, ("f",), 1000, 100000)
+        if fast is not None:
+            st, sf = fast[0], fast[1][:, 0]
+        else:
+            st = np.empty(len(samples))
+            sf = np.empty(len(samples))
+            for j, smp in enumerate(samples):
+                w = f"scalar sample {j}"
+                smp = _mapping(smp, src, w)
+                _unknown(smp.keys(), {"time", "f"}, src, w)
+                if "time" not in smp or "f" not in smp:
+                    raise _fail(src, w, "needs 'time' and 'f'")
+                st[j] = parse_time(smp["time"], src, w)
+                sf[j] = _number(smp["f"], src, w, "f (nT)", 1000, 100000)
         _times_increasing(st, src, "scalar sample")
         sess.scalar_t, sess.scalar_f = st, sf
 
@@ -380,8 +390,10 @@ def parse_session(d: Mapping, src: str = "session") -> Session:
 
     if d.get("apriori") is not None:
         ap = _mapping(d["apriori"], src, "apriori")
-        _unknown(ap.keys(), {"delta", "sigma_delta", "epsilon", "sigma_epsilon"}, src, "apriori")
+        _unknown(ap.keys(), {"delta", "sigma_delta", "epsilon", "sigma_epsilon", "sigma_s"}, src, "apriori")
         out: dict[str, float] = {}
+        if ap.get("sigma_s") is not None:
+            out["sigma_s"] = _number(ap["sigma_s"], src, "apriori", "sigma_s (nT)", 1e-3, 1e4)
         for k in ("delta", "epsilon"):
             sk = f"sigma_{k}"
             if (k in ap) != (sk in ap):
@@ -396,7 +408,17 @@ def parse_session(d: Mapping, src: str = "session") -> Session:
     if d.get("evaluation") is not None:
         ev = _mapping(d["evaluation"], src, "evaluation")
         _unknown(ev.keys(), EVAL_KEYS, src, "evaluation")
-        sess.evaluation = dict(ev)
+        out_ev: dict[str, Any] = {}
+        if "keep_all" in ev:
+            out_ev["keep_all"] = _flag(ev["keep_all"], src, "evaluation", "keep_all")
+        if "outlier_threshold" in ev:
+            a = _number(ev["outlier_threshold"], src, "evaluation", "outlier_threshold", 1e-9, 0.5)
+            out_ev["outlier_threshold"] = a
+        if "min_outlier_nT" in ev:
+            out_ev["min_outlier_nT"] = _number(
+                ev["min_outlier_nT"], src, "evaluation", "min_outlier_nT", 0, 1e5
+            )
+        sess.evaluation = out_ev
     return sess
 
 
@@ -434,7 +456,10 @@ def _mark(sess: Session, mk: Mapping, unit: str, src: str) -> None:
             raise _fail(src, w, "missing 'hz'")
         h = _angle(r["hz"], unit, src, w, "hz")
         if "v" in r:
-            face = face_of(_angle(r["v"], unit, src, w, "v"))
+            vm = _angle(r["v"], unit, src, w, "v")
+            if abs(math.sin(math.radians(vm))) < 1e-6:
+                raise _fail(src, w, f"v = {r['v']!r} points to the zenith or nadir: the face is undefined")
+            face = face_of(vm)
             if "face" in r and r["face"] != face:
                 raise _fail(src, w, f"face {r['face']!r} does not match v = {r['v']!r}")
         elif r.get("face") in ("left", "right"):
@@ -449,6 +474,36 @@ def _mark(sess: Session, mk: Mapping, unit: str, src: str) -> None:
     sess.mark_spread = float(np.max(np.abs(dev)))
 
 
+_NUMBER_TYPES = {int, float}
+
+
+def _samples_fast(
+    samples: list, keys: tuple[str, ...], lo: float, hi: float
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """Times (M,) and values (M, K) of well-formed samples in one vectorised pass, or None when
+    anything is unusual (the caller then parses one sample at a time and names the bad one)."""
+    want = {"time", *keys}
+    try:
+        if not all(type(smp) is dict and smp.keys() == want for smp in samples):
+            return None
+        cols = [[smp[k] for smp in samples] for k in keys]
+        if any({type(x) for x in col} - _NUMBER_TYPES for col in cols):
+            return None
+        vals = np.array(cols, dtype=float).T
+        times = [smp["time"] for smp in samples]
+        if all(type(x) is str and x.endswith("Z") and "+" not in x for x in times):
+            t = np.array([x[:-1] for x in times], dtype="datetime64[us]").astype(np.int64) / 1e6
+        elif all(type(x) is datetime and x.tzinfo is not None for x in times):
+            t = np.array([x.timestamp() for x in times])
+        else:
+            return None
+    except (ValueError, TypeError):
+        return None
+    if not (np.all(np.isfinite(vals)) and np.all((vals >= lo) & (vals <= hi))):
+        return None
+    return t, vals
+
+
 def _variometer(vm: Mapping, src: str) -> Variometer:
     _unknown(vm.keys(), {"orientation", "samples", "max_gap", "instrument"}, src, "variometer")
     orient = str(vm.get("orientation", "HEZ")).upper()
@@ -458,19 +513,23 @@ def _variometer(vm: Mapping, src: str) -> Variometer:
     samples = _list(vm.get("samples"), src, "variometer.samples")
     if not samples:
         raise _fail(src, "variometer.samples", "no samples")
-    m = len(samples)
-    t = np.empty(m)
-    comp = np.empty((m, 3))
-    for j, smp in enumerate(samples):
-        w = f"variometer sample {j}"
-        smp = _mapping(smp, src, w)
-        _unknown(smp.keys(), {"time", *keys}, src, w)
-        for k in ("time", *keys):
-            if k not in smp:
-                raise _fail(src, w, f"missing '{k}' ({orient} variometer)")
-        t[j] = parse_time(smp["time"], src, w)
-        for c, k in enumerate(keys):
-            comp[j, c] = _number(smp[k], src, w, f"{k} (nT)", -1e5, 1e5)
+    fast = _samples_fast(samples, keys, -1e5, 1e5)
+    if fast is not None:
+        t, comp = fast
+    else:  # one at a time, to name the bad sample
+        m = len(samples)
+        t = np.empty(m)
+        comp = np.empty((m, 3))
+        for j, smp in enumerate(samples):
+            w = f"variometer sample {j}"
+            smp = _mapping(smp, src, w)
+            _unknown(smp.keys(), {"time", *keys}, src, w)
+            for k in ("time", *keys):
+                if k not in smp:
+                    raise _fail(src, w, f"missing '{k}' ({orient} variometer)")
+            t[j] = parse_time(smp["time"], src, w)
+            for c, k in enumerate(keys):
+                comp[j, c] = _number(smp[k], src, w, f"{k} (nT)", -1e5, 1e5)
     _times_increasing(t, src, "variometer sample")
     gap = vm.get("max_gap")
     return Variometer(

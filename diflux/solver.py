@@ -9,6 +9,7 @@ Pure numpy; angles in radians, field and fluxgate values in nT.  The parameter v
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -23,8 +24,14 @@ from diflux.model import (
     pointing_vector,
 )
 
-#: nominal sigma_S (nT) used to weight a-priori rows before the data give their own estimate
+#: nominal sigma_S (nT) used to weight a-priori rows before the data give their own estimate, and
+#: the noise level below which differences in cost do not decide the sense of the field
 NOMINAL_SIGMA_S = 1.0
+#: smallest sigma_S (nT) believed when weighting a-priori rows and scaling their error bars: an
+#: estimate from a nearly exactly determined set can be arbitrarily small
+SIGMA_S_FLOOR = 0.5
+#: sigma_S (nT) above which a set is screened for blunders that mask each other
+ROBUST_TRIGGER = 2.5
 _SQRT_EPS = 1e-9
 
 
@@ -39,7 +46,8 @@ class Status(Enum):
 
     @property
     def ok(self) -> bool:
-        return self in (Status.CONVERGED, Status.MAX_ITERATIONS)
+        """A solution to report: only a converged one."""
+        return self is Status.CONVERGED
 
 
 @dataclass
@@ -50,6 +58,7 @@ class Apriori:
     sigma_delta: float | None = None
     eps: float | None = None
     sigma_eps: float | None = None
+    sigma_s: float | None = None  # nT: known noise of S; fixes the weights when given
 
     def rows(self) -> list[tuple[int, float, float]]:
         """(parameter index, value, sigma) of each a-priori row."""
@@ -336,9 +345,10 @@ class _Stats:
     null_params: list[str]
 
 
-def _statistics(J: np.ndarray, r: np.ndarray, k: int) -> _Stats:
+def _statistics(J: np.ndarray, r: np.ndarray, k: int, sigma_floor: float = 0.0) -> _Stats:
     """Covariance sigma^2 (J^T J)^-1 via SVD of the weighted Jacobian ``J`` (k + a, 5) and the
-    stacked residuals ``r``; ``k`` readings come first."""
+    stacked residuals ``r``; ``k`` readings come first.  The covariance uses at least
+    ``sigma_floor`` (nT) for sigma; the reported sigma_S is the estimate itself."""
     scale = np.sqrt(np.einsum("ij,ij->j", J, J))
     scale[scale == 0] = 1.0
     U, sv, Vt = np.linalg.svd(J / scale, full_matrices=False)
@@ -353,7 +363,7 @@ def _statistics(J: np.ndarray, r: np.ndarray, k: int) -> _Stats:
     inv_sv = np.where(sv > 1e-12 * sv[0], 1.0 / sv, 0.0)
     V = Vt.T / scale[:, None]
     cov_unit = (V * inv_sv**2) @ V.T
-    cov = sigma**2 * cov_unit if dof > 0 else np.full((N_PARAMS, N_PARAMS), np.nan)
+    cov = max(sigma, sigma_floor) ** 2 * cov_unit if dof > 0 else np.full((N_PARAMS, N_PARAMS), np.nan)
     lev = np.einsum("ij,ij->i", U[:k], U[:k])
     return _Stats(sigma, dof, cov, np.sqrt(np.abs(np.diag(cov))), lev, rank_ok, null)
 
@@ -362,10 +372,13 @@ def studentized(r: np.ndarray, lev: np.ndarray, ssr: float, dof: int) -> np.ndar
     """Externally studentised (leave-one-out) residuals of the used readings, shape (k,)."""
     if dof < 2:
         return np.full(r.shape, np.nan)
-    one_h = np.clip(1.0 - lev, 1e-12, None)
-    s2_loo = (ssr - r**2 / one_h) / (dof - 1)
+    one_h = 1.0 - lev
     with np.errstate(invalid="ignore", divide="ignore"):
-        return r / np.sqrt(np.clip(s2_loo, 1e-300, None) * one_h)
+        s2_loo = (ssr - r**2 / one_h) / (dof - 1)
+        t = r / np.sqrt(s2_loo * one_h)
+    # a reading with leverage ~1 (it alone fixes a parameter) has no leave-one-out residual
+    undefined = (one_h < 1e-8) | ~(s2_loo > 1e-12 * max(ssr, 1e-300))
+    return np.where(undefined, np.nan, t)
 
 
 def outlier_threshold(n_used: int, dof: int, alpha: float = 0.01) -> float:
@@ -389,7 +402,7 @@ def _fit(
     """Fit with a-priori weights iterated to the data's own sigma_S.  Returns
     (p, cost of readings, iterations, converged, sigma_s used for the weights)."""
     sub = problem.subset(idx)
-    sig = NOMINAL_SIGMA_S
+    sig = problem.apriori.sigma_s or NOMINAL_SIGMA_S
     total_it = 0
     p = p0
     for _ in range(4 if sub.ap else 1):
@@ -402,7 +415,9 @@ def _fit(
         dof = len(r) - N_PARAMS
         if dof <= 0:
             break
-        new_sig = max(float(np.sqrt((r @ r) / dof)), 1e-3)
+        if problem.apriori.sigma_s is not None:
+            break
+        new_sig = max(float(np.sqrt((r @ r) / dof)), SIGMA_S_FLOOR)
         done = abs(new_sig - sig) <= 0.01 * sig
         sig = new_sig
         if done:
@@ -479,7 +494,7 @@ def fit_direction(
     lin = sorted((linear_stage(sub, st, w)[::-1] for st in _start_points(problem, idx)), key=lambda x: x[0])
     k = len(idx)
     dof = max(k + len(sub.ap) - N_PARAMS, 1)
-    gap = (lin[1][0] - lin[0][0]) / max(lin[0][0] / dof, 0.05**2)
+    gap = (lin[1][0] - lin[0][0]) / max(lin[0][0] / dof, NOMINAL_SIGMA_S**2)
     if expected_b is not None and gap < 5.0:
         # the senses fit alike already at the linear stage: the expected field decides
         start = max((st for _, st in lin), key=lambda st: field_unit_vector(st[0], st[1]) @ expected_b)
@@ -493,7 +508,7 @@ def fit_direction(
             # the other sense: ruled out when the linear stage already preferred the first clearly
             # and the expected field agrees, or by its linear stage alone, or after two
             # Gauss-Newton steps (quadratic convergence from the linear stage) still far worse
-            sigma2 = max(fits[0][0] / dof, 0.05**2)
+            sigma2 = max(fits[0][0] / dof, NOMINAL_SIGMA_S**2)
             agrees = (
                 expected_b is not None and field_unit_vector(fits[0][1][0], fits[0][1][1]) @ expected_b > 0
             )
@@ -511,7 +526,7 @@ def fit_direction(
         fits.append((cost, p, conv))
     fits.sort(key=lambda f: f[0])
     (ca, pa, conva), (cb, pb, _) = fits
-    sigma2 = max(ca / dof, 0.05**2)
+    sigma2 = max(ca / dof, NOMINAL_SIGMA_S**2)
     b_a = field_unit_vector(pa[0], pa[1])
     decisive = (cb - ca) / sigma2 > 25.0
     if decisive:
@@ -577,28 +592,45 @@ def solve(
         )  # fmt: skip
 
     p, it, conv, warnings, sense = fit_direction(problem, idx, expected_b, p0)
+    if problem.apriori.eps is None and len(set(np.sin(problem.xi[idx]) > 0)) == 1:
+        warnings.append(
+            "all readings in one face: epsilon and S_off are strongly correlated; add readings "
+            "in the other face or give a-priori epsilon"
+        )
     total_it = it
+    screened = False
     while True:
         st, r_all, t_used, w = _evaluate(problem, p, idx)
         if not reject_outliers or not st.rank_ok:
             break
         k = len(idx)
-        if k - 1 + n_ap < N_PARAMS or st.dof < 3:
+        bad = -1
+        if k - 1 + n_ap >= N_PARAMS and st.dof >= 3 and np.isfinite(t_used).any():
+            j = int(np.nanargmax(np.abs(t_used)))
+            thr = outlier_threshold(k, st.dof, alpha)
+            if abs(t_used[j]) > thr and abs(r_all[idx[j]]) > min_outlier:
+                bad = idx[j]
+                reasons[bad] = (
+                    f"outlier: studentised residual {t_used[j]:+.1f} beyond {thr:.1f} "
+                    f"(residual {r_all[bad]:+.1f} nT)"
+                )
+        if bad >= 0:
+            used[bad] = False
+            idx = np.flatnonzero(used)
+            p, _, it, conv, _ = _fit(problem, p, idx)
+            total_it += it
+            continue
+        if screened or st.sigma_s <= ROBUST_TRIGGER or k < 9:
             break
-        j = int(np.nanargmax(np.abs(t_used))) if np.isfinite(t_used).any() else -1
-        if j < 0:
-            break
-        thr = outlier_threshold(k, st.dof, alpha)
-        if abs(t_used[j]) <= thr or abs(r_all[idx[j]]) <= min_outlier:
-            break
-        bad = idx[j]
-        reasons[bad] = (
-            f"outlier: studentised residual {t_used[j]:+.1f} beyond {thr:.1f} (residual {r_all[bad]:+.1f} nT)"
-        )
-        used[bad] = False
-        idx = np.flatnonzero(used)
-        p, _, it, conv, _ = _fit(problem, p, idx)
+        # several blunders can hide each other from the one-at-a-time test
+        screened = True
+        p, idx, found, it = _robust_screen(problem, p, idx, alpha, min_outlier, n_ap)
         total_it += it
+        if not found:
+            break
+        for j, why in found.items():
+            used[j] = False
+            reasons[j] = why
 
     p_norm = normalise(p)
     if abs(p_norm[1] - p[1]) > 1e-12:  # the representation changed: signs of the covariance too
@@ -619,7 +651,11 @@ def solve(
             )
         )
     elif not conv:
-        status, msg = Status.MAX_ITERATIONS, "did not converge within the iteration limit"
+        status, msg = (
+            Status.MAX_ITERATIONS,
+            "did not converge within the iteration limit: the positions determine the parameters "
+            "poorly; add readings (both faces, tilted positions) or a-priori delta and epsilon",
+        )
     else:
         status, msg = Status.CONVERGED, "converged"
     if st.dof <= 0 and status.ok:
@@ -642,6 +678,73 @@ def solve(
     )
 
 
+def _robust_screen(
+    problem: Problem, p: np.ndarray, idx: np.ndarray, alpha: float, min_outlier: float, n_ap: int
+) -> tuple[np.ndarray, np.ndarray, dict[int, str], int]:
+    """Find blunders that mask each other (two or more), which one-at-a-time studentised residuals
+    miss: refit on the readings within 3.5 robust sigma (MAD) of the fit until that set is stable,
+    then test each reading left out by its predicted residual against the clean fit (Bonferroni).
+    Keeps a majority of the readings and at least 3 degrees of freedom.  Returns the parameters,
+    the readings kept, {reading: reason} of those rejected and the iterations spent."""
+    k = len(idx)
+    min_keep = max(N_PARAMS + 3 - n_ap, k // 2 + 1)
+    if k <= min_keep:
+        return p, idx, {}, 0
+    sub = problem.subset(idx)
+    # start from the best fit that leaves out one reading, or two when the set is small enough to
+    # try every pair (breaks the masking of a pair of blunders)
+    its = 0
+    best = None
+    leave = 2 if k <= 24 and k - 2 >= min_keep else 1
+    for out in itertools.combinations(range(k), leave):
+        pj, cj, it, _, _ = _fit(problem, p, np.delete(idx, out))
+        its += it
+        if best is None or cj < best[0]:
+            best = (cj, out, pj)
+    _, out0, p_t = best
+    keep = np.ones(k, bool)
+    keep[list(out0)] = False
+    r = sub.s - sub.model(p_t)
+    for _ in range(6):
+        rk = r[keep]
+        scale = max(1.4826 * float(np.median(np.abs(rk - np.median(rk)))), SIGMA_S_FLOOR)
+        new = np.abs(r) <= max(3.5 * scale, min_outlier)
+        if new.sum() < min_keep:
+            new = np.zeros(k, bool)
+            new[np.argsort(np.abs(r))[:min_keep]] = True
+        if np.array_equal(new, keep):
+            break
+        if new.all():
+            keep = new
+            break
+        keep = new
+        p_t, _, it, _, _ = _fit(problem, p_t, idx[keep])
+        its += it
+        r = sub.s - sub.model(p_t)
+    if keep.all():
+        return p, idx, {}, its
+    st, _, _, _ = _evaluate(problem, p_t, idx[keep])
+    if not st.rank_ok or st.dof < 3:
+        return p, idx, {}, its
+    out = idx[~keep]
+    _, Jx = problem.model_and_jacobian(p_t, out)
+    var = st.sigma_s**2 + np.einsum("ij,jk,ik->i", Jx, st.cov, Jx)
+    t = r[~keep] / np.sqrt(var)
+    thr = outlier_threshold(k, st.dof, alpha)
+    bad = (np.abs(t) > thr) & (np.abs(r[~keep]) > min_outlier)
+    if not bad.any():
+        return p, idx, {}, its
+    reasons = {
+        int(j): f"outlier: predicted residual {r[~keep][m]:+.1f} nT is {t[m]:+.1f} sigma from the fit "
+        f"without it, beyond {thr:.1f}"
+        for m, j in enumerate(out)
+        if bad[m]
+    }
+    idx_new = np.setdiff1d(idx, out[bad])
+    p_new, _, it, _, _ = _fit(problem, p_t, idx_new)
+    return p_new, idx_new, reasons, its + it
+
+
 def _evaluate(problem: Problem, p: np.ndarray, idx: np.ndarray):
     """Statistics at ``p``: stats, residuals of all readings (N,), studentised of used (k,), weights."""
     n_ap = len(problem.apriori.rows())
@@ -650,16 +753,17 @@ def _evaluate(problem: Problem, p: np.ndarray, idx: np.ndarray):
     m_all, J_all = problem.subset(np.arange(problem.n)).model(p, jac=True)
     r_all = problem.s - m_all
     r_used = r_all[idx]
-    sig = NOMINAL_SIGMA_S
-    if n_ap:
+    sig = problem.apriori.sigma_s or NOMINAL_SIGMA_S
+    if n_ap and problem.apriori.sigma_s is None:
         dof0 = k + n_ap - N_PARAMS
-        sig = float(np.sqrt(max(r_used @ r_used, 1e-12) / dof0)) if dof0 > 0 else NOMINAL_SIGMA_S
+        if dof0 > 0:
+            sig = max(float(np.sqrt(r_used @ r_used / dof0)), SIGMA_S_FLOOR)
     w = _apriori_weights(problem, sig)
     rr, JJ = r_used, J_all[idx]
     if w:
         ra, Ja = apriori_rows(p, w)
         rr, JJ = np.concatenate([rr, ra]), np.vstack([JJ, Ja])
-    st = _statistics(JJ, rr, k)
+    st = _statistics(JJ, rr, k, SIGMA_S_FLOOR if n_ap else 0.0)
     t_used = studentized(r_used, st.leverage, float(rr @ rr), st.dof)
     return st, r_all, t_used, w
 

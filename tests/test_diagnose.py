@@ -50,7 +50,11 @@ def test_block_of_horizontal_readings_180_off(clean):
     m = copy.deepcopy(s)
     for i in (6, 7):  # the 'S' pair of the first inclination block: meridian for the wrong face
         m["readings"][i]["hz"] = (m["readings"][i]["hz"] + 180.0) % 360.0
-    assert needs_diagnosis(evaluate(m))
+    assert needs_diagnosis(evaluate(m, keep_all=True))
+    # the evaluation itself already rejects the pair (they mask each other one at a time) ...
+    rejected = [r["index"] for r in evaluate(m).as_dict()["readings"] if not r["used"]]
+    assert rejected == [6, 7]
+    # ... and the diagnosis says why
     _check(m, "block_hz_180", [6, 7], truth)
     assert m["readings"][6]["hz"] != s["readings"][6]["hz"]  # the input is never corrected
 

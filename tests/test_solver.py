@@ -77,12 +77,38 @@ def test_apriori_rows_allow_fewer_than_five_readings():
     keep = [0, 2, 4, 9]  # W and E horizontal, one tilted up, one down
     pr = solver.Problem(np.radians(r["phi"][keep]), np.radians(r["xi"][keep]), r["s"][keep], tr.F, 1.0)
     assert solver.solve(pr).status is solver.Status.TOO_FEW_READINGS
-    pr.apriori = solver.Apriori(
-        np.radians(tr.delta), np.radians(0.5 / 60), np.radians(tr.epsilon), np.radians(0.5 / 60)
-    )
+    sig = np.radians(0.5 / 60)
+    pr.apriori = solver.Apriori(np.radians(tr.delta), sig, np.radians(tr.epsilon), sig)
     res = solver.solve(pr, expected_b=_expected(tr))
     assert res.ok
-    assert abs(_errors(res, tr)[0]) * 60 < 0.5 and abs(_errors(res, tr)[1]) * 60 < 0.5
+    err = _errors(res, tr)
+    assert abs(err[0]) * 60 < 0.5 and abs(err[1]) * 60 < 0.5
+    # error bars from a nearly exact fit are floored, and cover the truth
+    assert np.all(np.abs(err[:2]) < 4 * np.degrees(res.std[:2]))
+    assert np.degrees(res.std[1]) * 3600 > 0.5
+
+
+def test_apriori_error_bars_cover_the_truth_on_small_sets():
+    """Four readings plus a-priori collimation, many noise draws: D and I errors stay within the
+    reported error bars (the weights must not collapse when sigma_S from few rows is tiny)."""
+    rng = np.random.default_rng(70)
+    tr = Truth(D=4.3, I=64.4, F=48600.0, delta=1 / 60, epsilon=-2 / 60, s_offset=3.0)
+    sig = np.radians(0.3 / 60)
+    z = []
+    for _ in range(300):
+        r = simulate_readings(tr, "new", rng, noise=0.5)
+        keep = [0, 2, 4, 9]
+        prior = solver.Apriori(
+            np.radians(tr.delta) + rng.normal(0, sig), sig, np.radians(tr.epsilon) + rng.normal(0, sig), sig
+        )
+        pr = solver.Problem(
+            np.radians(r["phi"][keep]), np.radians(r["xi"][keep]), r["s"][keep], tr.F, 1.0, apriori=prior
+        )
+        res = solver.solve(pr, expected_b=_expected(tr))
+        assert res.converged
+        z.append(_errors(res, tr)[:2] / np.degrees(res.std[:2]))
+    z = np.abs(np.array(z))
+    assert np.mean(z < 3) > 0.97
 
 
 def test_apriori_pulls_collimation_toward_prior():
@@ -110,18 +136,25 @@ def test_all_horizontal_is_named():
     assert "all readings horizontal: I is undetermined" in res.message
 
 
-def test_one_face_only_is_rank_deficient_without_apriori():
+def test_one_face_only_is_named():
     rng = np.random.default_rng(10)
     tr = Truth(I=64.4)
     r = simulate_readings(tr, "new", rng, noise=0.5, repeat=2)
-    left = np.sin(np.radians(r["xi"])) > 0
-    horiz_left = left & np.isin(np.round(r["xi"]), [90])
-    idx = np.flatnonzero(horiz_left | (left & (r["xi"] < 90)))
+    idx = np.flatnonzero(np.sin(np.radians(r["xi"])) > 0)
     pr = solver.Problem(np.radians(r["phi"][idx]), np.radians(r["xi"][idx]), r["s"][idx], tr.F, 1.0)
     res = solver.solve(pr, expected_b=_expected(tr))
-    # a single face cannot separate eps from the offset to good accuracy: either named as
-    # rank deficient or with huge error bars
-    assert res.status is solver.Status.RANK_DEFICIENT or res.std[3] > 10 * NOISE / tr.F
+    assert res.status is solver.Status.RANK_DEFICIENT or any(
+        "all readings in one face" in w for w in res.warnings
+    )
+    # and the error bars show how poorly eps and S_off are separated
+    both = solver.solve(_problem(tr, r), expected_b=_expected(tr))
+    assert res.std[3] > 3 * both.std[3] and res.std[4] > 3 * both.std[4]
+
+
+def test_studentized_residual_undefined_at_full_leverage():
+    r = np.array([0.5, -0.2, 0.1])
+    t = solver.studentized(r, np.array([1.0, 0.5, 0.5]), float(r @ r), 3)
+    assert np.isnan(t[0]) and np.all(np.isfinite(t[1:]))
 
 
 def test_blunder_is_rejected_with_reason_and_keep_all_keeps_it():
@@ -142,9 +175,29 @@ def test_rejection_never_goes_below_five_readings():
     rng = np.random.default_rng(12)
     tr = Truth()
     r = simulate_readings(tr, "conventional", rng, noise=0.5)
-    r["s"][:3] += [80.0, -60.0, 90.0]
+    r["s"][0] += 300.0
+    res = solver.solve(_problem(tr, r), expected_b=_expected(tr))
+    assert res.used.sum() == 7 and not res.used[0]
+    r = simulate_readings(tr, "new", rng, noise=0.5)
+    r["s"][:9] += rng.uniform(100, 400, 9) * rng.choice([-1, 1], 9)  # most of the set ruined
     res = solver.solve(_problem(tr, r), expected_b=_expected(tr))
     assert res.used.sum() >= 5
+    assert all(why.startswith("outlier") for why, u in zip(res.reasons, res.used, strict=True) if not u)
+
+
+def test_two_blunders_that_mask_each_other_are_both_rejected():
+    """One at a time, two large blunders in twelve readings hide each other (neither one's
+    studentised residual stands out); the robust screen finds both."""
+    tr = Truth(delta=1 / 60, epsilon=-2 / 60, s_offset=5.0)
+    for seed in range(10):
+        rng = np.random.default_rng(100 + seed)
+        r = simulate_readings(tr, "new", rng, noise=0.5)
+        i, j = rng.choice(12, 2, replace=False)
+        r["s"][i] += 300.0
+        r["s"][j] -= 250.0
+        res = solver.solve(_problem(tr, r), expected_b=_expected(tr))
+        assert not res.used[i] and not res.used[j] and res.used.sum() == 10
+        assert abs(_errors(res, tr)[0]) * 60 < 0.1 and res.sigma_s < 1.5
 
 
 def test_sense_from_expected_field_for_null_readings():
@@ -174,6 +227,21 @@ def test_data_decide_the_sense_against_a_wrong_expectation():
     assert res.sense_from == "data"
     assert field_unit_vector(res.p[0], res.p[1]) @ _expected(tr) > 0.999
     assert any("opposite to the expected field" in w for w in res.warnings)
+
+
+def test_near_null_set_does_not_overrule_the_expected_field():
+    """Readings at the zeros with 1 nT noise hardly see the sense: the expected field decides, the
+    data must not pick the flipped solution on a few nT^2 of cost."""
+    rng = np.random.default_rng(15)
+    tr = Truth(s_offset=0.0)
+    wrong = 0
+    for _ in range(200):
+        r = simulate_readings(tr, "new", rng, noise=1.0, setting=0.5)
+        keep = [0, 2, 3, 4, 5, 9, 10]
+        pr = solver.Problem(np.radians(r["phi"][keep]), np.radians(r["xi"][keep]), r["s"][keep], tr.F, 1.0)
+        res = solver.solve(pr, expected_b=_expected(tr))
+        wrong += field_unit_vector(res.p[0], res.p[1]) @ _expected(tr) < 0
+    assert wrong == 0
 
 
 def test_convergence_on_random_suite():

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from importlib import resources
 
@@ -65,17 +66,19 @@ def _run(args, source, evaluate, text_report, InputError) -> int:
         try:
             d, i = (float(x) for x in args.expected.split(","))
         except ValueError:
-            raise InputError(f"--expected {args.expected!r}: give D,I in degrees, e.g. 4.3,64.4") from None
+            d = i = float("nan")
+        if not (math.isfinite(d) and math.isfinite(i) and -360 <= d <= 360 and -90 <= i <= 90):
+            raise InputError(
+                f"--expected {args.expected!r}: give D,I in degrees, D in -360..360 and I in -90..90, "
+                "e.g. 4.3,64.4"
+            )
         expected = (d, i)
     result = evaluate(source, keep_all=args.keep_all, expected_field=expected)
     diagnosis = None
     if args.diagnose:
-        try:
-            from diflux.diagnose import diagnose
-        except ImportError:
-            print("diflux evaluate: --diagnose is not available in this build", file=sys.stderr)
-        else:
-            diagnosis = diagnose(source, result)
+        from diflux.diagnose import diagnose
+
+        diagnosis = diagnose(source, result, expected_field=expected)
     if args.json:
         out = result.as_dict()
         if diagnosis is not None:
@@ -84,15 +87,10 @@ def _run(args, source, evaluate, text_report, InputError) -> int:
         sys.stdout.write("\n")
     else:
         sys.stdout.write(text_report(result))
-        if diagnosis:
-            sys.stdout.write("\nDiagnosis (corrections that make the set consistent, best first)\n")
-            for dg in diagnosis:
-                sys.stdout.write(
-                    f"  - {dg['kind']} readings {dg['readings']}: sigma_S "
-                    f"{dg['sigma_s_before']:.2f} -> {dg['sigma_s_after']:.2f} nT\n"
-                )
-        elif args.diagnose:
-            sys.stdout.write("\nDiagnosis: no known blunder explains the residuals\n")
+        if diagnosis is not None:
+            from diflux.diagnose import diagnosis_lines
+
+            sys.stdout.write("\n" + "\n".join(diagnosis_lines(diagnosis)) + "\n")
     if not result.ok:
         print(f"diflux evaluate: no solution: {result.message}", file=sys.stderr)
         return 3
