@@ -232,6 +232,7 @@ def simulate_session(
     if with_variometer:
         Dv, Iv, Fv, Bv = field_at(t_var)
         j0 = int(np.argmin(np.abs(t_var - t_read[0])))
+        truth.ZB = float(np.copysign(truth.ZB, B0[2]))  # keep the ordinates small for I < 0 too
         if orientation == "HEZ":
             H = np.hypot(Bv[:, 0], Bv[:, 1])
             db = np.radians(truth.DB)

@@ -24,3 +24,5 @@ def test_usgs_residual_sheet_base_values(shared_data, name):
     assert d["sigma_s"] < 8.0
     # the conventional formulas on the same readings agree
     assert abs(d["conventional"]["D_minus_general_arcmin"]) < 0.05
+    assert abs(d["conventional"]["I_minus_general_arcmin"]) < 0.1
+    assert d["conventional"]["n_inclination"] == 8  # the scale-value reading is no null reading
