@@ -25,8 +25,8 @@ def test_wrong_sensor_sign_is_reported_with_variometer_data():
     extra["v"] += 10 / 60
     extra["time"] = "2018-08-29T07:53:30Z"
     phi = np.radians(extra["hz"] + sess["mark"]["azimuth"] - sess["mark"]["readings"][0]["hz"])
-    extra["s"] = float(fluxgate_reading(np.radians(tr.D), np.radians(tr.I), tr.F, phi, np.radians(extra["v"]),
-                                        np.radians(tr.delta), np.radians(tr.epsilon), tr.s_offset))  # fmt: skip
+    D, I, v, de, ep = np.radians([tr.D, tr.I, extra["v"], tr.delta, tr.epsilon])
+    extra["s"] = float(fluxgate_reading(D, I, tr.F, phi, v, de, ep, tr.s_offset))
     assert abs(extra["s"]) > 100
     sess["readings"].append(extra)
     good = evaluate(copy.deepcopy(sess)).as_dict()
