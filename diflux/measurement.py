@@ -482,7 +482,16 @@ class Measurement:
             f = c.field_f or c.expected_field.get("F")
             if f is not None:
                 out["field"] = {"f": float(f)}
-        comps = ("h", "e", "z") if c.variometer_orientation == "HEZ" else ("x", "y", "z")
+
+        # the orientation of the variometer values (h, e, z or x, y, z), the configured first
+        def has(keys: tuple[str, ...]) -> bool:
+            return bool(self.readings) and all(all(k in r.aux for k in keys) for r in self.readings)
+
+        orientation = c.variometer_orientation
+        other = "XYZ" if orientation == "HEZ" else "HEZ"
+        if not has(_COMPONENTS[orientation]) and has(_COMPONENTS[other]):
+            orientation = other
+        comps = _COMPONENTS[orientation]
         var = [
             {"time": r.time, **{k: r.aux[k] for k in comps}}
             for r in self._time_sorted()
@@ -490,7 +499,7 @@ class Measurement:
         ]
         if var and len(var) == len(self.readings):
             out["variometer"] = {
-                "orientation": c.variometer_orientation,
+                "orientation": orientation,
                 "samples": _unique_times(var),
             }
         for key in ("observer", "pillar", "theodolite", "fluxgate", "notes"):
@@ -507,6 +516,9 @@ class Measurement:
 
     def _time_sorted(self) -> list[Reading]:
         return sorted(self.readings, key=lambda r: parse_iso(r.time))
+
+
+_COMPONENTS = {"HEZ": ("h", "e", "z"), "XYZ": ("x", "y", "z")}
 
 
 def _unique_times(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:

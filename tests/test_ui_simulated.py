@@ -8,6 +8,8 @@ import asyncio
 import json
 import math
 
+import pytest
+import yaml
 from diflux.sim.theodolite import InstrumentErrors
 
 from diflux import evaluate
@@ -37,6 +39,17 @@ async def _session(tmp_path):
                 break
             await asyncio.sleep(0.1)
         assert backend.latest("fluxgate").source == "fluxgate"
+        # the virtual theodolite follows the keys: coarse and fine horizontal, vertical, transit
+        p0 = sim.pose()
+        await pilot.press("right", "full_stop", "greater_than_sign", "up", "minus")
+        await pilot.pause()
+        p1 = sim.pose()
+        assert (p1.hz - p0.hz) % 360 == pytest.approx(1.011) and p1.v == pytest.approx(p0.v - 1.05)
+        await pilot.press("t")
+        await pilot.pause()
+        p2 = sim.pose()
+        assert p2.hz == pytest.approx((p1.hz + 180) % 360) and p2.v == pytest.approx(360 - p1.v)
+        await pilot.press("t")  # back to face left
         # the two mark readings by keys: sight the mark, take; transit, sight, take
         await pilot.press("m", "enter")
         await pilot.pause()
@@ -100,3 +113,34 @@ def test_autopilot_session_through_the_drivers(tmp_path):
     assert abs(score["D error (arcsec)"]) < 3.0
     report = (tmp_path / "out" / "report.md").read_text()
     assert "## Base values" in report and "## Training score" in report
+
+
+def test_measure_with_an_instruments_file_reads_the_simulators(tmp_path):
+    """``diflux measure --instruments FILE``: the hub backend by role, from a YAML file."""
+    from diflux.sim.setup import SimulatedSetup
+
+    from diflux.ui.launch import hub_backend
+
+    with SimulatedSetup(seed=2) as sim:
+        path = tmp_path / "instruments.yaml"
+        path.write_text(yaml.safe_dump(sim.instruments_dict(), sort_keys=False))
+        be = hub_backend(path)
+        assert be.theodolite is None
+        assert be.names == {"fluxgate": "fluxgate", "variometer": "variometer", "scalar": "scalar"}
+        be.start()
+        try:
+            import time
+
+            t_end = time.monotonic() + 10
+            while time.monotonic() < t_end and not all(be.latest(r) for r in be.roles()):
+                time.sleep(0.1)
+            s = be.latest("fluxgate")
+            assert s is not None and "s" in s.values
+            now = be.now()
+            assert be.window("fluxgate", now - 1.0, now)
+            assert set(be.value_at("variometer", now - 1.5)) >= {"h", "e", "z"}
+            assert be.value_at("variometer", now - 3600) is None  # stale: no value, no crash
+            assert all(state in ("ok", "stale", "reconnecting", "error")
+                       for state, _ in be.status().values())  # fmt: skip
+        finally:
+            be.stop()
