@@ -33,9 +33,7 @@ def true_s(hz: float, v: float) -> float:
     phi = (hz - HZ_MARK + MARK_AZ) % 360.0
     t = TRUTH
     return float(
-        fluxgate_reading(
-            R(t["D"]), R(t["I"]), t["F"], R(phi), R(v), R(t["delta"]), R(t["eps"]), t["s_off"]
-        )
+        fluxgate_reading(R(t["D"]), R(t["I"]), t["F"], R(phi), R(v), R(t["delta"]), R(t["eps"]), t["s_off"])
     )
 
 
@@ -238,3 +236,14 @@ def test_parse_s():
     for bad in ("x", "1e9", "nan"):
         with pytest.raises(InputError):
             parse_s(bad)
+
+
+def test_xyz_variometer_values_give_an_xyz_block():
+    m, events = new_session()
+    t = T0
+    for k in range(2):
+        t += timedelta(seconds=30)
+        aux = {"x": 18000.0 + k, "y": 1500.0, "z": 45000.0, "f": 49000.0}
+        record(m, events, m.reading_event(10.0 * k, 90, 0.0, t, aux=aux))
+    var = m.to_session_mapping()["variometer"]
+    assert var["orientation"] == "XYZ" and [s["x"] for s in var["samples"]] == [18000.0, 18001.0]
