@@ -241,6 +241,8 @@ def test_parse_s():
 def test_xyz_variometer_values_give_an_xyz_block():
     m, events = new_session()
     t = T0
+    record(m, events, m.mark_event(HZ_MARK, 90, t))
+    record(m, events, m.mark_event((HZ_MARK + 180) % 360, 270, t))
     for k in range(2):
         t += timedelta(seconds=30)
         aux = {"x": 18000.0 + k, "y": 1500.0, "z": 45000.0, "f": 49000.0}
