@@ -52,9 +52,7 @@ def test_damaged_last_line_reported_skipped_and_cut_on_resume(tmp_path):
         fh.write(b'{"seq":3,"type":"readi')  # killed mid-write
     c = read_journal(p)
     assert len(c.events) == 2
-    assert (
-        len(c.warnings) == 1 and "line 3" in c.warnings[0] and "damaged last line" in c.warnings[0]
-    )
+    assert len(c.warnings) == 1 and "line 3" in c.warnings[0] and "damaged last line" in c.warnings[0]
     j, c2 = Journal.resume(p)
     with j:
         j.append({"type": "reading", "id": 2})
