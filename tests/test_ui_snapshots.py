@@ -28,3 +28,26 @@ def test_measure_screen_first_mark_in_gon(snap_compare, tmp_path):
 
     app = make_app(tmp_path, unit="gon", ab=False)
     assert snap_compare(app, terminal_size=(80, 24), run_before=run_before)
+
+
+def test_summary_screen(snap_compare, tmp_path, monkeypatch):
+    from pathlib import Path
+
+    from diflux.ui.summary_screen import SummaryScreen
+
+    monkeypatch.chdir(tmp_path)  # relative paths on the screen: the snapshot does not vary
+
+    async def run_before(pilot):
+        await pilot.press("f10")
+        await pilot.pause()
+        await measure_until(pilot)
+        await pilot.press("f10")
+        for _ in range(400):
+            if isinstance(pilot.app.screen, SummaryScreen):
+                break
+            await pilot.pause(0.02)
+        pilot.app.clear_notifications()  # toasts depend on timing
+        await pilot.pause()
+
+    app = make_app(Path("."), ab=False)
+    assert snap_compare(app, terminal_size=(80, 24), run_before=run_before)
