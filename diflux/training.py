@@ -172,6 +172,7 @@ class Autopilot:
         self.stop_after = stop_after
         self.timeout = timeout
         self.log: list[str] = []
+        self._last_move = 0.0
 
     async def run(self, pilot) -> None:
         app = pilot.app
@@ -235,6 +236,7 @@ class Autopilot:
         await pilot.pause()
         await pilot.press("enter")
         await self._wait(pilot, lambda: app.screen is screen, 5.0)
+        self._last_move = time.monotonic()
 
     async def _take(self, pilot) -> None:
         app = pilot.app
@@ -287,7 +289,11 @@ class Autopilot:
             else:
                 v = (v + null_step_v(guess, phi, v, s)) % 360.0
             await self._goto(pilot, hz, v)
-        await self._settled_s(pilot, min_wait=m.config.capture_window + 0.1)
+        # the capture averages the window before the key press: let it start after the transient
+        # of the last turn (a few time constants of the sensor, 0.45 s) has died away
+        wait = self._last_move + m.config.capture_window + 0.45 - time.monotonic()
+        if wait > 0:
+            await asyncio.sleep(wait)
         self.log.append(f"take {pos.label}")
         await self._take(pilot)
 
