@@ -33,7 +33,7 @@ from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime
 from typing import Any
 
-from diflux.angles import FULL_CIRCLE, TO_DEG, to_degrees
+from diflux.angles import FULL_CIRCLE, TO_DEG, format_dms, to_degrees
 from diflux.errors import InputError
 from diflux.scheme import FieldGuess, Position, Prediction, Scheme, hz_from_phi, predict
 
@@ -621,12 +621,15 @@ def phi_hint(m: Measurement, position: int, solution: dict[str, Any] | None) -> 
     src = "solution" if solution and solution.get("D") is not None else "expected field"
     if pred.hz is None:
         return f"S = 0 expected at azimuth {pred.phi:.2f} deg ({src}; read the mark first)"
+
+    def show(deg: float) -> str:
+        if m.config.entry_unit == "dms":
+            return format_dms(deg, 0)
+        return f"{deg / TO_DEG[unit]:.3f} {unit}"
+
     if m.position(position).adjust == "v":
-        return (
-            f"set Hz {pred.hz / TO_DEG[unit]:.3f}; S = 0 expected near V "
-            f"{pred.xi / TO_DEG[unit]:.3f} {unit} ({src})"
-        )
-    return f"S = 0 expected near Hz {pred.hz / TO_DEG[unit]:.3f} {unit} ({src})"
+        return f"set Hz {show(pred.hz)}; S = 0 expected near V {show(pred.xi)} ({src})"
+    return f"S = 0 expected near Hz {show(pred.hz)} ({src})"
 
 
 __all__ = [
