@@ -74,7 +74,8 @@ def format_dms(deg: float, seconds_decimals: int = 1) -> str:
     total = round(a * 3600 * scale)
     d, rem = divmod(total, 3600 * scale)
     m, s = divmod(rem, 60 * scale)
-    return f"{sign}{d}°{m:02d}'{s / scale:0{3 + seconds_decimals if seconds_decimals else 2}.{seconds_decimals}f}\""
+    width = 3 + seconds_decimals if seconds_decimals else 2
+    return f"{sign}{d}°{m:02d}'{s / scale:0{width}.{seconds_decimals}f}\""
 
 
 def wrap180(deg: float) -> float:
