@@ -11,7 +11,8 @@
 Each reader thread opens its device, reads, and on a lost port closes it and retries with
 exponential back-off (0.1 s doubling to 2 s).  Buffers are ``collections.deque`` with the
 instrument's ``buffer`` length, so memory is bounded.  Samples whose time is not after the
-previous one are dropped (counted as rejected), so buffers are strictly time-ordered.
+previous one (or repeat its instrument time) are dropped and counted as rejected, so buffers
+are time-ordered; equal host times are kept (lines read in one chunk share its arrival time).
 
 Thread safety: every public method may be called from any thread (the UI polls ``latest`` /
 ``new_samples`` / ``status`` on a timer; nothing is pushed into the UI from the readers).
@@ -421,7 +422,7 @@ class AcquisitionHub:
                 ch.bad_run += len(rejected)
                 ch.last_reject = (now, rejected[-1])
             for s in samples:
-                if ch.buffer and s.t <= ch.buffer[-1].t:
+                if ch.buffer and _out_of_order(ch.buffer[-1], s):
                     ch.rejected += 1
                     ch.last_reject = (now, f"sample at {s.time.isoformat()} out of order")
                     continue
@@ -435,6 +436,20 @@ class AcquisitionHub:
         if ch.recorder is not None:
             for s in samples:
                 ch.recorder.sample(s)
+
+
+def _out_of_order(last: Sample, s: Sample) -> bool:
+    """True for a sample older than the last one, or repeating its instrument time.
+
+    Equal host times are accepted: two lines read in one chunk share its arrival time.
+    """
+    if s.t < last.t:
+        return True
+    return (
+        s.instrument_time is not None
+        and last.instrument_time is not None
+        and s.instrument_time <= last.instrument_time
+    )
 
 
 def _ts(t: datetime | float) -> float:
