@@ -26,7 +26,8 @@ def text_report(result: EvaluationResult) -> str:
     s = result.session
     st = d["std"]
     lines = [f"DI evaluation of {s.source}" + (f" — station {s.station.code}" if s.station.code else "")]
-    lines.append(f"status: {d['status']} ({d['message']}), {d['iterations']} iterations")
+    note = "" if d["message"] == d["status"] else f" ({d['message']})"
+    lines.append(f"status: {d['status']}{note}, {d['iterations']} Gauss-Newton iterations in all")
     lines.append(f"reference time: {d['reference_time']}")
     if not result.ok:
         lines.append("")
