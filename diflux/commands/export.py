@@ -15,12 +15,15 @@ FORMAT is one of
   blv     IBFV 2.00 baseline file: observed base values by day of year (D in minutes of
           arc), adopted base values for every day (linear between measured days, or
           missing with --adopt none) and a Comments block.  Needs variometer data in the
-          sessions.  Sets of other years than --year are left out.
+          sessions.  Sets of other years than --year are left out.  A BLV file holds one
+          station: sessions of several stations give one file each, '{station}' in the
+          -o name is replaced by the code (else the code is appended to the name).
   csv     one row of results per session (D, I, F, H, Z, collimation, offset, sigma_S,
           base values, errors); a session that fails is a row with its error.
   json    the full evaluation result of every session (a JSON list).
   magpy   MagPy DI text files (only sessions that fit MagPy's 16/17-line layout); with
-          several sessions -o names a directory.
+          several sessions -o names a directory (sessions of the same file name get
+          their folder's name in front, so none overwrites another).
   plots   diagnostic PNGs with their data (JSON) into the directory -o (default plots/):
           residuals against azimuth with a cos(2 phi) fit (magnetic theodolite), a normal
           Q-Q plot with the Shapiro-Wilk test per session; with several sessions also the
@@ -79,9 +82,37 @@ def run(args: argparse.Namespace) -> int:
     return _run(args, InputError)
 
 
+def _blv_name(pattern: str, code: str, several: bool) -> str:
+    """The BLV file name of one station: ``{station}`` replaced, else the code appended."""
+    if "{station}" in pattern:
+        return pattern.replace("{station}", code)
+    if not several:
+        return pattern
+    p = Path(pattern)
+    return str(p.with_name(f"{p.stem}_{code}{p.suffix}"))
+
+
+def _check_outputs(args: argparse.Namespace, out: Path | None) -> None:
+    """Every output path must be writable before anything is evaluated (InputError if not)."""
+    from diflux.formats.outpath import check_output_dir, check_output_file  # noqa: PLC0415
+
+    if args.format == "plots":
+        check_output_dir(out or Path("plots"))
+    elif out is None:
+        return
+    elif args.format == "magpy" and (len(args.sessions) > 1 or out.is_dir()):
+        check_output_dir(out)
+    elif args.format == "blv":
+        check_output_file(Path(str(out).replace("{station}", "XXX")))
+    else:
+        check_output_file(out)
+
+
 def _run(args: argparse.Namespace, InputError) -> int:  # noqa: N803
+    from diflux.formats.outpath import unique_stems, write_bytes, write_text  # noqa: PLC0415
 
     out = Path(args.output) if args.output else None
+    _check_outputs(args, out)
     failures = 0
     if args.format == "magpy":
         from diflux.formats.magpy_di import session_to_magpy  # noqa: PLC0415
@@ -101,12 +132,12 @@ def _run(args: argparse.Namespace, InputError) -> int:  # noqa: N803
         if out is None:
             sys.stdout.write("".join(t for _, t in texts))
         elif len(texts) == 1 and not out.is_dir():
-            out.write_text(texts[0][1], encoding="utf-8")
+            write_text(out, texts[0][1])
         else:
-            out.mkdir(parents=True, exist_ok=True)
-            for p, t in texts:
-                name = Path(p).name.split(".")[0] + ".txt"
-                (out / name).write_text(t, encoding="utf-8")
+            names = unique_stems(p for p, _ in texts)
+            for (_, t), stem in zip(texts, names, strict=True):
+                write_text(out / f"{stem}.txt", t)
+                print(str(out / f"{stem}.txt"))
         return 0
 
     results = []
@@ -128,19 +159,36 @@ def _run(args: argparse.Namespace, InputError) -> int:  # noqa: N803
 
         if not results:
             raise InputError("no session could be evaluated")
-        station = args.station or _station_code(results[0][0])
-        blv = blv_from_results([r for _, r in results], station, args.year, args.adopt)
-        other = len(results) - len(blv.observed)
-        if other:
-            print(f"diflux export: {other} set(s) not of {blv.year} or without base values left "
-                  "out of the BLV file", file=sys.stderr)  # fmt: skip
-        text = format_blv(blv)
-        if out is None:
-            sys.stdout.write(text.replace("\r\n", "\n"))
-        else:
-            out.write_bytes(text.encode("ascii", errors="replace"))
+        by_station: dict[str, list[dict]] = {}
+        for p, r in results:
+            code = args.station or _station_code(p)
+            by_station.setdefault(code, []).append(r)
+        several = len(by_station) > 1
+        if several and out is None:
+            raise InputError(
+                f"the sessions are of {len(by_station)} stations ({', '.join(sorted(by_station))}) "
+                "and a BLV file holds one: name the files with -o, e.g. -o '{station}2018.blv'"
+            )
+        for code, group in sorted(by_station.items()):
+            blv = blv_from_results(group, code, args.year, args.adopt)
+            other = len(group) - len(blv.observed)
+            if other:
+                print(f"diflux export: {code}: {other} set(s) not of {blv.year} or without base "
+                      "values left out of the BLV file", file=sys.stderr)  # fmt: skip
+            text = format_blv(blv)
+            if out is None:
+                sys.stdout.write(text.replace("\r\n", "\n"))
+            else:
+                name = _blv_name(str(out), code, several)
+                write_bytes(name, text.encode("ascii", errors="replace"))
+                if several:
+                    print(name)
     elif args.format == "csv":
-        with ResultsWriter(out if out else sys.stdout) as w:
+        try:
+            writer = ResultsWriter(out if out else sys.stdout)
+        except OSError as err:
+            raise InputError(f"cannot write: {err.strerror or err}", source=str(out)) from None
+        with writer as w:
             for r in rows:
                 w.add(r)
     else:
@@ -151,27 +199,31 @@ def _run(args: argparse.Namespace, InputError) -> int:  # noqa: N803
         if out is None:
             sys.stdout.write(text)
         else:
-            out.write_text(text, encoding="utf-8")
+            write_text(out, text)
     if failures:
         print(f"diflux export: {failures} of {len(args.sessions)} sessions failed", file=sys.stderr)
     return 0 if not failures else 2
 
 
 def _plots(results: list[tuple[str, dict]], out: Path) -> None:
-    """Per-session residual plots and, for several sessions, the history plots (+ JSON)."""
+    """Per-session residual plots and, for several sessions, the history plots (+ JSON).
+
+    File names start with the session file's name; sessions of the same name (every
+    ``diflux train`` run writes ``session.json``) get their folder's name in front.
+    """
     from diflux import plots  # noqa: PLC0415
+    from diflux.formats.outpath import check_output_dir, unique_stems, write_text  # noqa: PLC0415
     from diflux.session import load_session  # noqa: PLC0415
 
-    out.mkdir(parents=True, exist_ok=True)
+    check_output_dir(out)
     rows = []
-    for p, r in results:
-        stem = Path(p).name.split(".")[0]
+    for (p, r), stem in zip(results, unique_stems(p for p, _ in results), strict=True):
         data = {
             "source": p,
             "residual_azimuth": plots.residual_azimuth(r, out / f"{stem}_residuals.png", stem),
             "normality": plots.residual_normality(r, out / f"{stem}_qq.png"),
         }
-        (out / f"{stem}_plots.json").write_text(json.dumps(data, indent=1), encoding="utf-8")
+        write_text(out / f"{stem}_plots.json", json.dumps(data, indent=1))
         raw = load_session(p).raw
         inst = "/".join(str(raw.get(k)) for k in ("theodolite", "fluxgate") if raw.get(k))
         rows.append({**r, "instrument": inst or "instrument"})
@@ -181,5 +233,5 @@ def _plots(results: list[tuple[str, dict]], out: Path) -> None:
             "instrument_history": plots.instrument_history(rows, out / "instrument_history.png"),
             "baseline_history": plots.baseline_history(rows, out / "baseline_history.png"),
         }
-        (out / "history.json").write_text(json.dumps(hist, indent=1), encoding="utf-8")
+        write_text(out / "history.json", json.dumps(hist, indent=1))
     print(str(out))

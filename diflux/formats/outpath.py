@@ -1,0 +1,99 @@
+"""Output paths of the writing commands: checked before any work, names kept unique.
+
+Every command that writes files (``import``, ``export``, ``batch``) checks all its outputs
+with :func:`check_output_file` / :func:`check_output_dir` *before* it evaluates anything, so
+that a typo in one output path neither wastes the work nor leaves the other outputs half
+written.  The checks really try (create and remove a probe), because permission bits say
+nothing for root or for file systems such as ``/proc``.  Problems are raised as
+:class:`~diflux.errors.InputError` naming the path.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable
+from pathlib import Path
+
+from diflux.errors import InputError
+
+__all__ = ["check_output_file", "check_output_dir", "write_text", "write_bytes", "unique_stems"]
+
+
+def _why(err: OSError) -> str:
+    return err.strerror or type(err).__name__
+
+
+def check_output_file(path: str | Path) -> Path:
+    """Raise InputError unless ``path`` can be written as a file (nothing is left behind)."""
+    p = Path(path)
+    src = str(p)
+    if p.is_dir():
+        raise InputError("cannot write: it is a directory, not a file name", source=src)
+    parent = p.parent
+    if not parent.exists():
+        raise InputError(f"cannot write: the folder {parent} does not exist", source=src)
+    if not parent.is_dir():
+        raise InputError(f"cannot write: {parent} is not a folder", source=src)
+    try:
+        if p.exists():
+            with p.open("ab"):
+                pass
+        else:
+            with p.open("xb"):
+                pass
+            p.unlink()
+    except OSError as err:
+        raise InputError(f"cannot write: {_why(err)}", source=src) from None
+    return p
+
+
+def check_output_dir(path: str | Path) -> Path:
+    """Create the folder ``path`` if needed and raise InputError unless files can be written in it."""
+    p = Path(path)
+    src = str(p)
+    if p.exists() and not p.is_dir():
+        raise InputError("cannot write plots there: it is a file, not a folder", source=src)
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+        probe = p / f".diflux-write-test-{os.getpid()}"
+        with probe.open("xb"):
+            pass
+        probe.unlink()
+    except OSError as err:
+        raise InputError(f"cannot write into this folder: {_why(err)}", source=src) from None
+    return p
+
+
+def write_text(path: str | Path, text: str) -> None:
+    """``Path.write_text`` (UTF-8) with an OSError turned into an InputError naming the file."""
+    write_bytes(path, text.encode("utf-8"))
+
+
+def write_bytes(path: str | Path, data: bytes) -> None:
+    """``Path.write_bytes`` with an OSError turned into an InputError naming the file."""
+    try:
+        Path(path).write_bytes(data)
+    except OSError as err:
+        raise InputError(f"cannot write: {_why(err)}", source=str(path)) from None
+
+
+def unique_stems(paths: Iterable[str | Path]) -> list[str]:
+    """Output name stems for input files, unique even when the inputs share a name.
+
+    The stem is the file name up to its first dot (``a.session.json`` -> ``a``); where two
+    inputs give the same stem, their parent folder names are put in front
+    (``run1_session``, ``run2_session``), and a counter where that is still not unique.
+    """
+    paths = [Path(p) for p in paths]
+    stems = [p.name.split(".")[0] or p.name for p in paths]
+    out = list(stems)
+    for i, s in enumerate(stems):
+        if stems.count(s) > 1:
+            parent = paths[i].resolve().parent.name
+            out[i] = f"{parent}_{s}" if parent else s
+    seen: dict[str, int] = {}
+    for i, s in enumerate(out):
+        if out.count(s) > 1:
+            seen[s] = seen.get(s, 0) + 1
+            out[i] = f"{s}-{seen[s]}"
+    return out
