@@ -275,7 +275,7 @@ def _attach_series(session: dict, index: SeriesIndex, margin_s: float = 60.0) ->
     if not session.get("variometer"):
         session["variometer"] = var.variometer_block(a, b)
         notes.append(f"variometer data from {var.source}")
-    if not (session.get("scalar") or session.get("field")) and "F" in var.values:
+    if not (session.get("scalar") or session.get("field")) and var.has_scalar:
         session["scalar"] = var.scalar_block(a, b)
         notes.append(f"F from the F column of {var.source}")
     return notes

@@ -100,17 +100,30 @@ def import_file(
 
 def write_session(session: dict, out: Path) -> None:
     """Write a session mapping as JSON, or YAML when the name ends in .yaml/.yml."""
+    from diflux.formats.outpath import write_text  # noqa: PLC0415
+
     if out.suffix.lower() in (".yaml", ".yml"):
         import yaml  # noqa: PLC0415
 
-        out.write_text(yaml.safe_dump(session, sort_keys=False), encoding="utf-8")
+        write_text(out, yaml.safe_dump(session, sort_keys=False))
     else:
-        out.write_text(json.dumps(session, indent=1) + "\n", encoding="utf-8")
+        write_text(out, json.dumps(session, indent=1) + "\n")
+
+
+def _numbered(out: Path, k: int) -> Path:
+    stem = out.name[: -len("".join(out.suffixes))] if out.suffixes else out.name
+    return out.with_name(f"{stem}-{k}{''.join(out.suffixes)}")
 
 
 def run(args: argparse.Namespace) -> int:
+    from diflux.errors import InputError  # noqa: PLC0415
+    from diflux.formats.outpath import check_output_file  # noqa: PLC0415
     from diflux.session import load_session  # noqa: PLC0415
 
+    if not (args.margin >= 0.0 and args.margin < 86400.0):
+        raise InputError(f"--margin must be between 0 and 86400 seconds, not {args.margin:g}")
+    if args.output:  # before reading anything: a typo in -o must not waste the work
+        check_output_file(Path(args.output))
     sets = import_file(args.format, args.file, args.variometer, args.scalar, args.station,
                        args.expected_field, args.margin)  # fmt: skip
     outs: list[str] = []
@@ -121,8 +134,7 @@ def run(args: argparse.Namespace) -> int:
         if args.output:
             out = Path(args.output)
             if len(sets) > 1:
-                stem = out.name[: -len("".join(out.suffixes))] if out.suffixes else out.name
-                out = out.with_name(f"{stem}-{k}{''.join(out.suffixes)}")
+                out = _numbered(out, k)
             write_session(session, out)
             outs.append(str(out))
     if args.output:

@@ -45,13 +45,22 @@ def detect_di_format(path: str | Path) -> str | None:
 
 
 def read_field_series(path: str | Path, kind: str = "vector") -> FieldSeries:
-    """Read variometer (``kind="vector"``) or scalar data from IAGA-2002 (plain/zip) or ImagCDF."""
+    """Read variometer (``kind="vector"``) or scalar data from IAGA-2002 (plain/zip) or ImagCDF.
+
+    For a vector ImagCDF file the file's F (if any) is attached as ``series.scalar``.
+    """
     p = Path(path)
     head = _head(p, 64)
     from diflux.formats.imagcdf import looks_like_cdf, read_imagcdf  # noqa: PLC0415
 
     if p.suffix.lower() == ".cdf" or looks_like_cdf(head):
-        return read_imagcdf(p, kind=kind)
+        series = read_imagcdf(p, kind=kind)
+        if kind == "vector" and not series.has_scalar:
+            try:  # ImagCDF keeps F as its own element, often on its own time axis
+                series.scalar = read_imagcdf(p, kind="scalar")
+            except InputError:
+                pass  # no scalar elements in the file
+        return series
     from diflux.formats.iaga2002 import read_iaga2002  # noqa: PLC0415
 
     return read_iaga2002(p)

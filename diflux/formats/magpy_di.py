@@ -114,7 +114,9 @@ def _num(text: str, what: str, source: str, where: str) -> float:
 
 def parse_magpy_di(text: str, source: str = "<magpy>") -> MagpyDI:
     """Parse the text of a MagPy DI file (see the module docstring for the layout)."""
+    text = text.removeprefix("\ufeff")  # a UTF-8 byte-order mark (Windows editors)
     header: dict[str, str] = {}
+    header_lines: dict[str, int] = {}
     miren: list[float] = []
     miren_lines: list[int] = []
     positions: list[MagpyPosition] = []
@@ -132,6 +134,7 @@ def parse_magpy_di(text: str, source: str = "<magpy>") -> MagpyDI:
             if body.startswith("Abs-") and ":" in body:
                 key, _, value = body[4:].partition(":")
                 header[key.strip()] = value.strip()
+                header_lines[key.strip()] = lineno
             continue
         low = line.rstrip(":").strip().lower()
         if line.endswith(":") and low in ("miren", "positions", "ppm", "result"):
@@ -211,7 +214,50 @@ def parse_magpy_di(text: str, source: str = "<magpy>") -> MagpyDI:
     for p in positions:
         if abs(p.s) > 100000.0:
             raise InputError(f"fluxgate reading {p.s} nT is absurd", source=source, where=f"line {p.line}")
+    _check_unit(positions, unit, source, header_lines.get("TheoUnit"))
     return MagpyDI(header, unit, az, miren, positions, ppm, result, source)
+
+
+def _unit_of_readings(positions: list[MagpyPosition]) -> str | None:
+    """The unit the circle readings are in, by their geometry, or None when they do not tell.
+
+    The 8 declination readings have the telescope horizontal: V = 90/270 in degrees,
+    100/300 in gon.  An inclination reading and its other-face partner sum to a full circle:
+    360 in degrees, 400 in gon.  Both must point to the same unit.
+    """
+    dec = [p.v for p in positions[:8]]
+    inc = [p.v for p in positions[8:16]]
+
+    def horizontal(half: float) -> bool:
+        q = half / 2.0
+        return all(min(abs(v - q), abs(v - 3 * q)) < 0.01 * half for v in dec)
+
+    def pairs(full: float) -> int:
+        return sum(any(abs(a + b - full) < 0.01 * full for b in inc) for a in inc)
+
+    for unit, other in (("deg", "gon"), ("gon", "deg")):
+        if horizontal(HALF[unit]) and not horizontal(HALF[other]):
+            if len(inc) == 8 and pairs(FULL[unit]) < pairs(FULL[other]):
+                return None
+            return unit
+    return None
+
+
+def _check_unit(positions: list[MagpyPosition], unit: str, source: str, line: int | None) -> None:
+    """Refuse a file whose ``Abs-TheoUnit`` header contradicts its readings (InputError)."""
+    found = _unit_of_readings(positions)
+    if found is None or found == unit:
+        return
+    said = "'# Abs-TheoUnit: " + unit + "'" if line else f"no Abs-TheoUnit header (so {unit})"
+    horiz = "90/270" if found == "deg" else "100/300"
+    full = "360" if found == "deg" else "400"
+    raise InputError(
+        f"{said} but the readings are in {found} (declination readings at V = {horiz}, "
+        f"inclination face pairs summing to {full}): correct the header to "
+        f"'# Abs-TheoUnit: {found}'",
+        source=source,
+        where=f"line {line}" if line else "header",
+    )
 
 
 def _is_face_left(v: float, unit: str) -> bool:
@@ -322,7 +368,7 @@ def magpy_to_session(
         session["scalar"] = scalar.scalar_block(a, b)
     elif di.ppm:
         session["scalar"] = {"samples": [{"time": iso_time(t), "f": f} for t, f in di.ppm]}
-    elif variometer is not None and ("F" in variometer.values or "S" in variometer.values):
+    elif variometer is not None and variometer.has_scalar:
         a, b = span(variometer)
         session["scalar"] = variometer.scalar_block(a, b)
         warnings.append(

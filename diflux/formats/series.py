@@ -60,6 +60,13 @@ class FieldSeries:
     interval: str = ""
     source: str = ""
     header: dict[str, str] = field(default_factory=dict)
+    #: scalar data of the same file on its own time axis (ImagCDF keeps F apart), or None
+    scalar: FieldSeries | None = None
+
+    @property
+    def has_scalar(self) -> bool:
+        """True when :meth:`scalar_block` can give F (an F/S element or :attr:`scalar`)."""
+        return "F" in self.values or "S" in self.values or self.scalar is not None
 
     def __len__(self) -> int:
         return int(self.times.shape[0])
@@ -94,6 +101,7 @@ class FieldSeries:
             interval=self.interval,
             source=self.source,
             header=self.header,
+            scalar=self.scalar,
         )
 
     def station_block(self) -> str | dict:
@@ -158,6 +166,8 @@ class FieldSeries:
     def scalar_block(self, start: np.datetime64, end: np.datetime64) -> dict:
         """Session ``scalar`` block from the ``F`` (or ``S``) element in [start, end]."""
         key = "F" if "F" in self.values else ("S" if "S" in self.values else None)
+        if key is None and self.scalar is not None:
+            return self.scalar.scalar_block(start, end)
         if key is None:
             raise InputError(
                 f"no scalar F element in the file (elements {self.elements})", source=self.source
