@@ -30,6 +30,7 @@ class JournalContents:
     """Events read from a journal, in order, and the problems found (one message each)."""
 
     events: list[dict[str, Any]] = field(default_factory=list)
+    lines: list[int] = field(default_factory=list)  # 1-based line number of each event
     warnings: list[str] = field(default_factory=list)
     good_bytes: int = 0  # length of the file up to the end of the last good line
     needs_newline: bool = False  # the last good event lacks its line end
@@ -89,7 +90,7 @@ class Journal:
         fh = open(p, "ab")  # noqa: SIM115 - kept open for the session
         if contents.needs_newline:
             fh.write(b"\n")
-        seq = max((int(e.get("seq", 0)) for e in contents.events), default=0)
+        seq = max((_seq_of(e) for e in contents.events), default=0)
         return cls(p, fh, seq), contents
 
     def append(self, event: dict[str, Any]) -> dict[str, Any]:
@@ -163,6 +164,7 @@ def read_journal(path: str | Path) -> JournalContents:
             pos = end
             continue
         out.events.append(event)
+        out.lines.append(k + 1)
         out.good_bytes = end
         if not complete:
             # a whole event without its line end (killed between the two writes): keep it
@@ -179,6 +181,12 @@ def read_journal(path: str | Path) -> JournalContents:
     if out.events[0].get("format") != FORMAT:
         raise InputError(f"journal format {out.events[0].get('format')!r} is not {FORMAT!r}", source=str(p))
     return out
+
+
+def _seq_of(event: dict[str, Any]) -> int:
+    """The ``seq`` of an event, 0 when it is missing or not a whole number."""
+    seq = event.get("seq", 0)
+    return seq if isinstance(seq, int) and not isinstance(seq, bool) else 0
 
 
 def _fsync_dir(path: Path) -> None:

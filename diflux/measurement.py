@@ -230,60 +230,125 @@ class Measurement:
         self.training: dict[str, Any] = {}
         self.blunders: dict[int, dict[str, Any]] = {}
         self.extra: dict[str, Any] = {}
+        self.warnings: list[str] = []  # events skipped by :meth:`from_events`
 
     # -- events ------------------------------------------------------------------------------
 
     @classmethod
-    def from_events(cls, events: list[dict[str, Any]]) -> Measurement:
-        """Replay ``events`` (e.g. from :func:`diflux.journal.read_journal`)."""
+    def from_events(
+        cls, events: list[dict[str, Any]], source: str | None = None, lines: list[int] | None = None
+    ) -> Measurement:
+        """Replay ``events`` (e.g. from :func:`diflux.journal.read_journal`).
+
+        An event that is not valid (a missing field, a value of the wrong kind, a reading for a
+        position the scheme does not have, ...) is skipped and reported in :attr:`warnings`,
+        naming ``source`` (the journal) and the line from ``lines`` (1-based, one per event);
+        every other event is kept, so nothing already measured is lost.
+        """
         m = cls()
-        for e in events:
-            m.apply(e)
+        for k, e in enumerate(events):
+            try:
+                m.apply(e)
+            except InputError as err:
+                line = lines[k] if lines is not None and k < len(lines) else None
+                where = f"line {line}" if line is not None else f"event {k + 1}"
+                kind = e.get("type") if isinstance(e, dict) else None
+                m.warnings.append(
+                    ": ".join(x for x in (source, where) if x) + f": {kind!r} event skipped: {err.reason}"
+                )
         return m
 
     def apply(self, e: dict[str, Any]) -> None:
-        """Apply one event (unknown types are ignored, so newer journals still load)."""
+        """Apply one event (unknown types are ignored, so newer journals still load).
+
+        Raises :class:`InputError` (``reason`` says what is wrong) for an invalid event and
+        then changes nothing.
+        """
+        if not isinstance(e, dict):
+            raise InputError("an event must be a JSON object")
         kind = e.get("type")
         if kind == "session":
-            self.config = SessionConfig.from_dict(e.get("config", {}))
-            self.scheme = Scheme.from_dict(e["scheme"])
+            config = e.get("config", {})
+            if not isinstance(config, dict):
+                raise InputError("'config' must be a mapping")
+            cfg = SessionConfig.from_dict(config)
+            if cfg.entry_unit not in ("deg", "gon", "dms"):
+                raise InputError(f"'config.entry_unit' {cfg.entry_unit!r} is not deg, gon or dms")
+            if cfg.sensor_sign not in (1, -1):
+                raise InputError(f"'config.sensor_sign' {cfg.sensor_sign!r} is not 1 or -1")
+            if not isinstance(e.get("scheme"), dict):
+                raise InputError("'scheme' is missing or not a mapping")
+            try:
+                scheme = Scheme.from_dict(e["scheme"])
+            except (KeyError, TypeError, ValueError) as err:
+                raise InputError(f"'scheme' is not a valid scheme ({type(err).__name__}: {err})") from None
+            if not scheme.positions:
+                raise InputError("'scheme' has no positions")
+            self.config, self.scheme = cfg, scheme
             self.training = dict(e.get("training") or {})
         elif kind == "mark":
-            self.marks.append(Mark(float(e["hz"]), float(e["v"]), e["phase"], e["time"]))
+            phase = _field(e, "phase", str)
+            if phase not in ("before", "after"):
+                raise InputError(f"'phase' {phase!r} is not before or after")
+            self.marks.append(Mark(_number(e, "hz"), _number(e, "v"), phase, _time(e)))
         elif kind == "reading":
+            if self.scheme is None:
+                raise InputError("a reading before the session settings")
+            rid = _integer(e, "id")
+            if self.reading(rid) is not None:
+                raise InputError(f"reading id {rid} is used twice")
+            position = _integer(e, "position")
+            if not 0 <= position < len(self.scheme.positions):
+                raise InputError(
+                    f"'position' {position} is not in the scheme (0 to {len(self.scheme.positions) - 1})"
+                )
+            redo_of = None if e.get("redo_of") is None else _integer(e, "redo_of")
+            if redo_of is not None and self.reading(redo_of) is None:
+                raise InputError(f"'redo_of' {redo_of}: no such reading")
+            aux = e.get("aux") or {}
+            if not isinstance(aux, dict) or not all(_is_number(v) for v in aux.values()):
+                raise InputError(f"'aux' {aux!r} must map names to numbers (nT)")
             r = Reading(
-                id=int(e["id"]),
-                position=int(e["position"]),
+                id=rid,
+                position=position,
                 label=str(e.get("label", "")),
-                time=e["time"],
-                hz=float(e["hz"]),
-                v=float(e["v"]),
-                s=float(e["s"]),
-                s_std=e.get("s_std"),
-                n=int(e.get("n", 1)),
+                time=_time(e),
+                hz=_number(e, "hz"),
+                v=_number(e, "v"),
+                s=_number(e, "s"),
+                s_std=None if e.get("s_std") is None else _number(e, "s_std"),
+                n=_integer(e, "n") if "n" in e else 1,
                 source=str(e.get("source", "manual")),
-                redo_of=e.get("redo_of"),
-                aux=dict(e.get("aux") or {}),
+                redo_of=redo_of,
+                aux={str(k): float(v) for k, v in aux.items()},
             )
             if r.redo_of is not None:
-                old = self.reading(int(r.redo_of))
+                old = self.reading(r.redo_of)
                 if old is not None:
                     old.superseded_by = r.id
                 if r.redo_of in self.pending_redos:
                     self.pending_redos.remove(r.redo_of)
             self.readings.append(r)
         elif kind == "redo":
-            rid = int(e["id"])
+            rid = _integer(e, "id")
+            if self.reading(rid) is None:
+                raise InputError(f"redo of reading {rid}: no such reading")
             if rid not in self.pending_redos:
                 self.pending_redos.append(rid)
         elif kind == "skip":
-            self.skipped.add(int(e["position"]))
+            position = _integer(e, "position")
+            if self.scheme is None or not 0 <= position < len(self.scheme.positions):
+                raise InputError(f"'position' {position} is not in the scheme")
+            self.skipped.add(position)
         elif kind == "status":
-            self.statuses[str(e["instrument"])] = (str(e["state"]), str(e.get("reason", "")))
+            self.statuses[str(_field(e, "instrument"))] = (
+                str(_field(e, "state")),
+                str(e.get("reason", "")),
+            )
         elif kind == "finish":
             self.finished = True
         elif kind == "blunder":  # training: a blunder injected into reading ``reading``
-            self.blunders[int(e["reading"])] = {k: v for k, v in e.items() if k != "type"}
+            self.blunders[_integer(e, "reading")] = {k: v for k, v in e.items() if k != "type"}
         elif kind == "note":
             self.extra.setdefault("notes", []).append(str(e.get("text", "")))
 
@@ -516,6 +581,43 @@ class Measurement:
 
     def _time_sorted(self) -> list[Reading]:
         return sorted(self.readings, key=lambda r: parse_iso(r.time))
+
+
+def _field(e: dict[str, Any], key: str, kind: type | None = None) -> Any:
+    if key not in e or e[key] is None:
+        raise InputError(f"{key!r} is missing")
+    if kind is not None and not isinstance(e[key], kind):
+        raise InputError(f"{key!r} {e[key]!r} is not a {kind.__name__}")
+    return e[key]
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _number(e: dict[str, Any], key: str) -> float:
+    v = _field(e, key)
+    if not _is_number(v):
+        raise InputError(f"{key!r} {v!r} is not a finite number")
+    return float(v)
+
+
+def _integer(e: dict[str, Any], key: str) -> int:
+    v = _field(e, key)
+    if not isinstance(v, int) or isinstance(v, bool):
+        raise InputError(f"{key!r} {v!r} is not a whole number")
+    return v
+
+
+def _time(e: dict[str, Any], key: str = "time") -> str:
+    v = _field(e, key, str)
+    try:
+        t = parse_iso(v)
+    except ValueError:
+        raise InputError(f"{key!r} {v!r} is not an ISO 8601 time") from None
+    if t.tzinfo is None:
+        raise InputError(f"{key!r} {v!r} has no time zone (UTC 'Z' expected)")
+    return v
 
 
 _COMPONENTS = {"HEZ": ("h", "e", "z"), "XYZ": ("x", "y", "z")}

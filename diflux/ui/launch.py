@@ -8,6 +8,7 @@ a hub on a user's instruments file, or no instruments (manual S).
 from __future__ import annotations
 
 import math
+import os
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -81,6 +82,16 @@ def hub_backend(instruments: str | Path) -> HubBackend:
     return HubBackend(AcquisitionHub(str(instruments)))
 
 
+def stop_quietly(backend: Any) -> None:
+    """Stop a backend (and the simulators it owns) if there is one; idempotent.
+
+    The commands call it in a ``finally``: on Ctrl+C/SIGINT, or an error before the app ran,
+    the simulators' ptys and their temporary link directory are removed too.
+    """
+    if backend is not None:
+        backend.stop()
+
+
 def manual_backend() -> InstrumentBackend:
     return ManualBackend()
 
@@ -91,7 +102,8 @@ def open_journal(out_dir: Path, resume: str | None) -> tuple[Journal, Measuremen
         return Journal.create(out_dir / "journal.jsonl"), None, []
     read_journal(resume)  # clear message when it is not a journal at all
     journal, contents = Journal.resume(resume)
-    m = Measurement.from_events(contents.events)
+    m = Measurement.from_events(contents.events, str(resume), contents.lines)
+    contents.warnings.extend(m.warnings)
     if m.scheme is None:
         journal.close()
         raise InputError("the journal has no session settings yet: start a new session", resume)
@@ -99,7 +111,45 @@ def open_journal(out_dir: Path, resume: str | None) -> tuple[Journal, Measuremen
 
 
 def default_out_dir(prefix: str) -> Path:
+    """The time-stamped default name ``diflux-PREFIX-YYYYmmddTHHMMSS`` (not created)."""
     return Path(f"diflux-{prefix}-{datetime.now(UTC):%Y%m%dT%H%M%S}")
+
+
+def make_out_dir(out: str | Path | None, prefix: str) -> Path:
+    """Create the output directory: ``out``, or a new time-stamped one in the working directory.
+
+    The default is never shared by two runs (a second run within the same second gets ``-2``,
+    ``-3``, ... appended; creation is atomic).  Raises :class:`InputError` naming the path when
+    the directory cannot be created or written.
+    """
+    if out is not None:
+        path = Path(out)
+        _mkdir(path, exist_ok=True)
+        if not os.access(path, os.W_OK | os.X_OK):
+            raise InputError("the output directory is not writable", source=str(path))
+        return path
+    base = default_out_dir(prefix)
+    for k in range(1, 1000):
+        path = base if k == 1 else base.with_name(f"{base.name}-{k}")
+        try:
+            _mkdir(path, exist_ok=False)
+        except FileExistsError:
+            continue
+        return path
+    raise InputError("too many output directories of the same second", source=str(base))
+
+
+def _mkdir(path: Path, exist_ok: bool) -> None:
+    try:
+        path.mkdir(parents=True, exist_ok=exist_ok)
+    except FileExistsError:
+        if not exist_ok:
+            raise
+        raise InputError("exists and is not a directory", source=str(path)) from None
+    except OSError as err:
+        raise InputError(
+            f"cannot create the output directory: {err.strerror or err}", source=str(path)
+        ) from None
 
 
 def run_app(app: Any, autopilot: Any = None, headless: bool = False) -> int:
