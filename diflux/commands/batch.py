@@ -22,7 +22,9 @@ under --variometer), chosen by time.
 Writes one row per set to the results table (CSV, or JSON lines when it ends in .jsonl):
 D, I, F, H, Z, collimation, offset, sigma_S, base values and, for a set that could not be
 read or evaluated, the reason.  One bad file never stops the rest; every failure is listed
-at the end.  --blv also writes INTERMAGNET baseline files (one per year).  --combine-days
+at the end.  A file whose converted session ('diflux import') is also in the tree is
+skipped (said on stderr), so that no set counts twice.  --blv also writes INTERMAGNET
+baseline files, one per station and year.  Every output path is checked before the work.  --combine-days
 evaluates the sets of one station and day together as one data set (seed section 5: shared
 instrument parameters, better determined), after moving each set's horizontal circle onto
 the first set's mark reading.
@@ -44,8 +46,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", metavar="RESULTS.csv", default="results.csv",
                    help="results table (default results.csv; .jsonl for JSON lines)")  # fmt: skip
     p.add_argument("--blv", metavar="FILE",
-                   help="also write IBFV 2.00 baseline files; '{year}' in the name is replaced, "
-                        "else the year is appended when the archive spans several years")  # fmt: skip
+                   help="also write IBFV 2.00 baseline files, one per station and year; '{station}' "
+                        "and '{year}' in the name are replaced, else the code and year are "
+                        "appended when the archive has several")  # fmt: skip
     p.add_argument("--variometer", metavar="PATH",
                    help="IAGA-2002/ImagCDF file or directory for sets without variometer data "
                         "(default: those found under DIR)")  # fmt: skip
@@ -116,6 +119,8 @@ class SeriesIndex:
         self._cover: dict[Path, tuple] | None = None
         self._cache: OrderedDict = OrderedDict()
         self.keep = keep
+        #: files that could not be read, with the reason (file, line and problem)
+        self.broken: dict[Path, str] = {}
 
     def _load(self, p: Path, kind: str):
         from diflux.formats.detect import read_field_series  # noqa: PLC0415
@@ -136,11 +141,20 @@ class SeriesIndex:
             for p in self.files:
                 try:
                     s = self._load(p, "vector")
-                except Exception:  # noqa: BLE001 - a broken variometer file just covers nothing
+                except Exception as err:  # noqa: BLE001 - a broken file covers nothing
+                    self.broken[p] = str(err) if str(p) in str(err) else f"{p}: {err}"
                     continue
                 if len(s):
                     self._cover[p] = (s.times[0], s.times[-1])
         return self._cover
+
+    def not_found(self) -> str:
+        """Why no file covers a time span: none does, and which files could not be read."""
+        self.coverage()
+        msg = "no variometer file under the archive covers the readings"
+        if self.broken:
+            msg += "; unreadable variometer file(s): " + "; ".join(self.broken.values())
+        return msg
 
     def find(self, t0, t1, kind: str = "vector"):
         """The series of a file covering [t0, t1], or None."""
@@ -222,7 +236,10 @@ def _read_sets(path: Path, index: SeriesIndex, station: str | None) -> list[tupl
         try:
             return [("", yaml.safe_load(text))]
         except yaml.YAMLError as err:
-            raise InputError(f"not YAML: {err}", source=str(path)) from None
+            mark = getattr(err, "problem_mark", None)
+            problem = getattr(err, "problem", None) or str(err).splitlines()[0]
+            where = f"line {mark.line + 1}" if mark is not None else None
+            raise InputError(f"not YAML: {problem}", source=str(path), where=where) from None
     if fmt == "magpy":
         import numpy as np  # noqa: PLC0415
 
@@ -234,8 +251,7 @@ def _read_sets(path: Path, index: SeriesIndex, station: str | None) -> list[tupl
         var = index.find(t0, t1, "vector")
         sca = None
         if var is None:
-            raise InputError("no variometer file under the archive covers the readings",
-                             source=str(path))  # fmt: skip
+            raise InputError(index.not_found(), source=str(path))
         s, _ = magpy_to_session(di, variometer=var, scalar=sca, station=station)
         return [("", s)]
     if fmt == "usgs-json":
@@ -270,6 +286,9 @@ def _attach_series(session: dict, index: SeriesIndex, margin_s: float = 60.0) ->
     a, b = min(times) - m, max(times) + m
     var = index.find(a, b, "vector")
     if var is None:
+        if not session.get("variometer") and index.broken:
+            notes = [index.not_found()]
+            return notes
         return []
     notes = []
     if not session.get("variometer"):
@@ -422,11 +441,19 @@ def run_batch(
 ) -> dict:
     """Evaluate an archive; returns ``{sets, failed, failures, blv_files, plot_files, seconds}``."""
     from diflux.errors import InputError  # noqa: PLC0415
+    from diflux.formats.outpath import check_output_dir, check_output_file  # noqa: PLC0415
     from diflux.formats.results_csv import ResultsWriter  # noqa: PLC0415
 
     if not root.is_dir():
         raise InputError("not a directory", source=str(root))
+    # every output must be writable before the work (a failing --blv must not follow the CSV)
+    check_output_file(out)
+    if blv:
+        check_output_file(Path(blv.replace("{year}", "2000").replace("{station}", "XXX")))
+    if plots:
+        check_output_dir(plots)
     di_files, series_files = discover(root, variometer)
+    di_files, duplicates = drop_converted_originals(di_files)
     series_t = tuple(str(p) for p in series_files)
     if combine_days:
         index = _worker_index(series_t)
@@ -443,7 +470,11 @@ def run_batch(
     blv_rows: list[dict] = []
     failures: list[str] = []
     n_sets = 0
-    with ResultsWriter(out) as writer:
+    try:
+        writer = ResultsWriter(out)
+    except OSError as err:
+        raise InputError(f"cannot write: {err.strerror or err}", source=str(out)) from None
+    with writer:
         for rows in _map(worker, tasks, jobs):
             nf = 0
             for row, b in rows:
@@ -460,7 +491,7 @@ def run_batch(
     blv_files = _write_blvs(blv, with_base, station, root) if blv else []
     plot_files = _write_plots(Path(plots), blv_rows) if plots and blv_rows else []
     return {"sets": n_sets, "failed": len(failures), "failures": failures,
-            "blv_files": blv_files, "plot_files": plot_files,
+            "blv_files": blv_files, "plot_files": plot_files, "skipped": duplicates,
             "seconds": time.perf_counter() - t0}  # fmt: skip
 
 
@@ -497,26 +528,103 @@ def _map(worker, tasks: list, jobs: int) -> Iterator:
         yield from pool.imap(worker, tasks, chunksize=chunk)
 
 
+def blv_names(pattern: str, station: str, year: int, stations: int, years: int) -> str:
+    """The BLV file of one station and year: ``{station}``/``{year}`` replaced, else the code
+    (several stations) and the year (several years) appended to the name."""
+    name = pattern.replace("{year}", str(year)).replace("{station}", station)
+    p = Path(name)
+    extra = ("" if "{station}" in pattern or stations < 2 else f"_{station}") + (
+        "" if "{year}" in pattern or years < 2 else str(year)
+    )
+    return str(p.with_name(f"{p.stem}{extra}{p.suffix}")) if extra else name
+
+
 def _write_blvs(pattern: str, rows: list[dict], station: str | None, root: Path) -> list[str]:
+    """One IBFV file per station and year (a BLV file holds one station)."""
+    from diflux.errors import InputError  # noqa: PLC0415
     from diflux.formats.blv import blv_from_results, write_blv  # noqa: PLC0415
 
     if not rows:
         return []
-    years = sorted({int(str(r["reference_time"])[:4]) for r in rows})
-    codes = sorted({r.get("station") or "" for r in rows} - {""})
-    code = station or (codes[0] if codes else "XXX")
+    groups: dict[tuple[str, int], list[dict]] = {}
+    for r in rows:
+        code = station or r.get("station") or "XXX"
+        groups.setdefault((code, int(str(r["reference_time"])[:4])), []).append(r)
+    n_st = len({c for c, _ in groups})
+    n_y = len({y for _, y in groups})
     names = []
-    for y in years:
-        if "{year}" in pattern:
-            name = pattern.replace("{year}", str(y))
-        elif len(years) > 1:
-            p = Path(pattern)
-            name = str(p.with_name(f"{p.stem}{y}{p.suffix}"))
-        else:
-            name = pattern
-        write_blv(name, blv_from_results(rows, code, year=y))
+    for (code, y), group in sorted(groups.items()):
+        name = blv_names(pattern, code, y, n_st, n_y)
+        try:
+            write_blv(name, blv_from_results(group, code, year=y))
+        except OSError as err:
+            raise InputError(f"cannot write: {err.strerror or err}", source=name) from None
         names.append(name)
     return names
+
+
+def drop_converted_originals(di_files: list[Path]) -> tuple[list[Path], list[str]]:
+    """Leave out a MagPy/USGS/spreadsheet file whose converted session is also in the list.
+
+    ``diflux import`` records the original in the session (``meta.file``); the session is
+    kept (it carries the variometer data it was made with) and the original skipped, so that
+    no set is counted twice.  Returns (files, notes on the skipped ones).
+    """
+    import json  # noqa: PLC0415
+
+    foreign = [
+        p
+        for p in di_files
+        if p.suffix.lower() not in SESSION_SUFFIXES or (p.suffix.lower() == ".json" and _is_foreign_json(p))
+    ]
+    if not foreign:
+        return di_files, []
+    others = {p.name: p for p in foreign}
+    sessions = [p for p in di_files if p.suffix.lower() in SESSION_SUFFIXES and p not in others.values()]
+    if not others:
+        return di_files, []
+    originals: dict[Path, Path] = {}
+    for p in sessions:
+        try:
+            text = p.read_text(encoding="utf-8", errors="replace")
+            if "imported_from" not in text:
+                continue
+            if p.suffix.lower() == ".json":
+                meta = json.loads(text).get("meta") or {}
+            else:
+                import yaml  # noqa: PLC0415
+
+                meta = yaml.safe_load(text).get("meta") or {}
+            orig = Path(str(meta["file"]))
+        except Exception:  # noqa: BLE001 - evaluated (and its failure reported) as usual
+            continue
+        cand = others.get(orig.name)
+        if cand is not None and cand != p and _same_file(orig, cand, p):
+            originals[cand] = p
+    notes = [f"{o}: skipped, its converted session {s} is in the archive" for o, s in originals.items()]
+    return [p for p in di_files if p not in originals], notes
+
+
+def _is_foreign_json(p: Path) -> bool:
+    try:
+        with p.open("rb") as fh:
+            return b"diflux-session/" not in fh.read(4096)
+    except OSError:
+        return False
+
+
+def _same_file(recorded: Path, candidate: Path, session: Path) -> bool:
+    """Is ``candidate`` the file ``recorded`` in ``session``'s meta?  The same file (absolute,
+    relative to the working folder or to the session's folder) or, when the archive has been
+    moved since the import, a file of the same name (the skip is reported, never silent)."""
+    for base in (Path.cwd(), session.parent):
+        q = recorded if recorded.is_absolute() else base / recorded
+        try:
+            if q.exists() and q.resolve() == candidate.resolve():
+                return True
+        except OSError:
+            pass
+    return recorded.name == candidate.name
 
 
 def run(args: argparse.Namespace) -> int:
@@ -526,6 +634,8 @@ def run(args: argparse.Namespace) -> int:
         Path(args.variometer) if args.variometer else None, args.station, args.combine_days,
         args.keep_all, args.jobs, enabled, args.plots,
     )  # fmt: skip
+    for note in summary["skipped"]:
+        print(f"diflux batch: {note}", file=sys.stderr)
     for f in summary["failures"]:
         print(f"diflux batch: failed: {f}", file=sys.stderr)
     ok = summary["sets"] - summary["failed"]

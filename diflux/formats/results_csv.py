@@ -28,10 +28,11 @@ COLUMNS = [
 
 
 def _num(x: Any) -> Any:
+    """A number kept as a number (10 decimals; the CSV writes its shortest repr), "" if missing."""
     if x is None:
         return ""
     if isinstance(x, float):
-        return "" if not math.isfinite(x) else repr(round(x, 10))
+        return "" if not math.isfinite(x) else round(x, 10)
     return x
 
 
