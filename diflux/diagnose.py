@@ -6,7 +6,8 @@ re-evaluated with each of the classic recording blunders undone, one hypothesis 
 * ``block_hz_180``    a block of horizontal readings 180 deg off (a computed meridian written
                       for the wrong face); blocks are readings sharing one horizontal reading,
                       the inclined readings, the horizontal ones
-* ``gon_degree_slip`` a reading or a block written in the other unit (gon <-> degrees)
+* ``gon_degree_slip`` a reading or a block written in the other unit (gon <-> degrees), in
+                      the horizontal or the vertical circle
 * ``face_swapped``    a reading or a block whose vertical circle belongs to the other face
                       (v -> 360 - v; 400 - v in gon)
 * ``s_sign_flipped``  a flipped sign of S in one reading, or of the sensor (sensor_sign)
@@ -27,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["diagnose", "needs_diagnosis", "diagnosis_lines", "EXPECTED_SIGMA_NT"]
+__all__ = ["diagnose", "needs_diagnosis", "diagnosis_lines", "Diagnosis", "EXPECTED_SIGMA_NT"]
 
 #: sigma_S of a good set at a quiet time on a clean pillar (nT), seed 4.1.1.
 EXPECTED_SIGMA_NT = 2.0
@@ -42,6 +43,17 @@ def needs_diagnosis(result: Any, expected_sigma: float = EXPECTED_SIGMA_NT, fact
     d = result.as_dict() if hasattr(result, "as_dict") else result
     s = d.get("sigma_s")
     return s is None or not math.isfinite(s) or s > factor * expected_sigma
+
+
+class Diagnosis(list):
+    """The candidates of :func:`diagnose` (a plain list of dicts, best first; JSON as a list).
+
+    ``needed`` is False when the set was consistent and nothing was tried; ``sigma_s`` is
+    sigma_S (nT) of the set as it is.
+    """
+
+    needed: bool = True
+    sigma_s: float = math.nan
 
 
 def _as_dict(result: Any) -> dict:
@@ -92,7 +104,8 @@ def _sub_blocks(readings: list[dict], max_run: int = 12) -> list[tuple[str, list
 
 
 def _groups(readings: list[dict], full: float) -> list[tuple[str, list[int]]]:
-    """Blocks of readings: same horizontal reading (>= 2), inclined ones, horizontal ones."""
+    """Blocks of readings: same horizontal reading (>= 2), inclined ones, horizontal ones,
+    and each contiguous block of inclined readings."""
     out: list[tuple[str, list[int]]] = []
     by_hz: dict[float, list[int]] = {}
     for i, r in enumerate(readings):
@@ -111,6 +124,26 @@ def _groups(readings: list[dict], full: float) -> list[tuple[str, list[int]]]:
     for name, idx in (("inclined readings", incl), ("horizontal readings", horiz)):
         if len(idx) >= 2 and all(sorted(idx) != sorted(g) for _, g in out):
             out.append((name, idx))
+
+    # The inclined readings with a tight tolerance (a block of them written in gon moves
+    # 244.4 deg to 271.6: no longer inclined by the loose test) and each contiguous block of
+    # them (one inclination measurement of a set): the blocks for a vertical-circle slip.
+    def off_horizontal(r: dict) -> bool:
+        v = float(r["v"]) % full
+        return min(abs(v - q), abs(v - 3 * q)) > full / 720.0
+
+    tight = [i for i, r in enumerate(readings) if _is_num(r.get("v")) and off_horizontal(r)]
+    if len(tight) >= 2 and all(sorted(tight) != sorted(g) for _, g in out):
+        out.append(("readings off the horizontal", tight))
+    runs: list[list[int]] = []
+    for i in tight:
+        if runs and runs[-1][-1] == i - 1:
+            runs[-1].append(i)
+        else:
+            runs.append([i])
+    for idx in runs:
+        if len(idx) >= 2 and all(sorted(idx) != sorted(g) for _, g in out):
+            out.append((f"inclined readings {idx[0]}-{idx[-1]}", idx))
     return out
 
 
@@ -151,6 +184,9 @@ def _candidates(m: dict, worst: list[int]):
         if slip and all(_is_num(rd[i].get("hz")) for i in idx):
             yield ("gon_degree_slip", idx, f"{name}: horizontal circle {slip_name}",
                    changed(idx, set_("hz", slip)))  # fmt: skip
+        if slip and all(_is_num(rd[i].get("v")) for i in idx):
+            yield ("gon_degree_slip", idx, f"{name}: vertical circle {slip_name}",
+                   changed(idx, set_("v", slip)))  # fmt: skip
     ten, one = (10.0 / 60.0) / to_deg, 1.0 / to_deg
     for i in worst:
         r = rd[i]
@@ -227,14 +263,16 @@ def diagnose(
     if before is None or not math.isfinite(before):
         before = math.inf
     far = _angle_to(bd, exp)
+    found = Diagnosis()
+    found.sigma_s = before
     if only_if_needed and before <= 3 * expected_sigma and not far > 10.0:
-        return []
+        found.needed = False
+        return found
     res = _as_dict(result) if result is not None else bd
     resid = [(abs(r.get("studentized") or r.get("residual") or 0.0), r["index"])
              for r in res.get("readings", []) if r.get("residual") is not None]  # fmt: skip
     worst_idx = [i for _, i in sorted(resid, reverse=True)[:worst]]
     a_before = _angle_to(bd, exp)
-    found: list[dict] = []
     seen: set[tuple] = set()
     for kind, idx, text, cand in _candidates(m, worst_idx):
         key = (kind, tuple(idx), text)
@@ -271,6 +309,10 @@ def diagnose(
 
 def diagnosis_lines(diagnosis: list[dict], limit: int = 5) -> list[str]:
     """Lines for a person: what each candidate correction is and what it does to the set."""
+    if not diagnosis and not getattr(diagnosis, "needed", True):
+        sigma = getattr(diagnosis, "sigma_s", math.nan)
+        return [f"Diagnosis: nothing to diagnose, the set is consistent (sigma_S {sigma:.2f} nT, "
+                f"a good set has about {EXPECTED_SIGMA_NT:g} nT)."]  # fmt: skip
     if not diagnosis:
         return ["Diagnosis: no known recording blunder makes the set consistent."]
     out = ["Diagnosis (nothing was changed; re-enter the readings if one of these is right):"]
