@@ -86,31 +86,59 @@ def _residual_arrays(result: Mapping) -> tuple[np.ndarray, np.ndarray, np.ndarra
 
 
 def residual_azimuth(result: Mapping, path: str | Path | None = None, title: str = "") -> dict:
-    """Residuals (nT) against the azimuth of the telescope (deg) with the cos(2 phi) fit."""
+    """Residuals (nT) against the azimuth of the telescope (deg) with the cos(2 phi) fit.
+
+    The fit and the y-axis use the readings the evaluation used; readings rejected as
+    outliers are drawn as crosses, readings superseded by a redo in grey (both may lie off
+    the axis, the legend says how many).  The fit curve's legend says whether the cos 2phi
+    term is significant.
+    """
     az, res, used = _residual_arrays(result)
+    rows = result.get("readings") or []
+    superseded = np.array([str(r.get("reason") or "").startswith("superseded") or
+                           bool(r.get("superseded")) for r in rows], dtype=bool)  # fmt: skip
+    superseded &= ~used
+    rejected = ~used & ~superseded
     fit = fit_cos2phi(az[used], res[used])
     data = {"azimuth": [_finite(x) for x in az], "residual": [_finite(x) for x in res],
-            "used": used.tolist(), "fit": fit}  # fmt: skip
+            "used": used.tolist(), "superseded": superseded.tolist(), "fit": fit}  # fmt: skip
     if path is not None:
         plt = _plt()
         fig, ax = plt.subplots(figsize=(6, 3.5), dpi=100)
         ax.axhline(0, color="0.7", lw=0.8)
+        good = res[used & np.isfinite(res)]
+        lo, hi = (float(good.min()), float(good.max())) if good.size else (-1.0, 1.0)
+        pad = max(0.15 * (hi - lo), 1.0)
+        lo, hi = lo - pad, hi + pad
+
+        def off(mask: np.ndarray) -> str:
+            n = int(np.sum(mask & np.isfinite(res) & ((res < lo) | (res > hi))))
+            return f", {n} off scale" if n else ""
+
         ax.plot(az[used] % 360, res[used], "o", label="used")
-        if (~used).any():
-            ax.plot(az[~used] % 360, res[~used], "x", color="C3", label="rejected")
+        if rejected.any():
+            ax.plot(az[rejected] % 360, res[rejected], "x", color="C3",
+                    label=f"rejected as outlier ({int(rejected.sum())}{off(rejected)})")  # fmt: skip
+        if superseded.any():
+            ax.plot(az[superseded] % 360, res[superseded], "s", color="0.6", mfc="none",
+                    label=f"superseded by a redo ({int(superseded.sum())}{off(superseded)})")  # fmt: skip
         if fit["a"] is not None:
             x = np.linspace(0, 360, 361)
             y = fit["a"] + fit["b"] * np.cos(np.radians(2 * x)) + fit["c"] * np.sin(np.radians(2 * x))
-            ax.plot(x, y, "-", color="C1",
-                    label=f"cos 2phi fit, amplitude {fit['amplitude']:.2f} nT"
-                          + (" (significant)" if fit["significant"] else ""))  # fmt: skip
+            sig = fit["significant"]
+            ax.plot(x, y, "-" if sig else ":", color="C1",
+                    label=f"cos 2phi fit, amplitude {fit['amplitude']:.2f} nT "
+                          + ("(significant)" if sig else "(not significant)"))  # fmt: skip
         ax.set_xlim(0, 360)
+        ax.set_ylim(lo, hi)
         ax.set_xlabel("azimuth of the telescope (deg)")
         ax.set_ylabel("residual (nT)")
         ax.set_title(title or "Residuals against azimuth")
         ax.legend(fontsize=7)
         fig.tight_layout()
         fig.savefig(path)
+        data["ylim"] = [lo, hi]
+        data["legend"] = [t.get_text() for t in ax.get_legend().get_texts()]
         plt.close(fig)
     return data
 
