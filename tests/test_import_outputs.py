@@ -107,3 +107,35 @@ def test_bad_margin_is_refused(capsys, margin: str):
     di, sec = _need(MAGPY / "example6a.txt"), _need(MAGPY / "example5-0640-0820.sec")
     assert main(["import", "magpy", str(di), "--variometer", str(sec), "--margin", margin]) == 2
     assert "--margin" in capsys.readouterr().err
+
+
+def _sec_lines() -> list[str]:
+    return _need(MAGPY / "example5-0640-0820.sec").read_text().splitlines(keepends=True)
+
+
+def test_variometer_not_covering_every_reading_warns(tmp_path: Path, capsys):
+    lines = _sec_lines()
+    short = tmp_path / "short.sec"
+    short.write_text("".join(ln for ln in lines if not ln.startswith("2018-08-29 08:")))
+    out = tmp_path / "s.json"
+    di = _need(MAGPY / "example6a.txt")
+    assert main(["import", "magpy", str(di), "--variometer", str(short), "-o", str(out)]) == 0
+    err = capsys.readouterr().err
+    first_late = 1 + di.read_text().splitlines().index(
+        next(ln for ln in di.read_text().splitlines() if ln.startswith("2018-08-29_08:00:00"))
+    )
+    assert f"{short}: data (" in err and "do not cover" in err and f"line {first_late}" in err
+
+
+def test_variometer_gap_at_a_reading_warns(tmp_path: Path, capsys):
+    lines = _sec_lines()
+    gap = tmp_path / "gap.sec"
+    gap.write_text("".join(ln for ln in lines if not ln.startswith("2018-08-29 07:46:0")))
+    di = _need(MAGPY / "example6a.txt")
+    text = di.read_text().splitlines()
+    line = 1 + text.index(next(ln for ln in text if ln.startswith("2018-08-29_07:46:00")))
+    [(_, w)] = import_file("magpy", di, variometer=gap)
+    [msg] = [x for x in w if "gap in the data" in x]
+    assert msg.startswith(f"{gap}: ") and msg.endswith(f"line {line}")
+    [(_, w_ok)] = import_file("magpy", di, variometer=MAGPY / "example5-0640-0820.sec")
+    assert not any("gap" in x or "cover" in x for x in w_ok)

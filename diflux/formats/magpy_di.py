@@ -32,7 +32,7 @@ import numpy as np
 
 from diflux.errors import InputError
 from diflux.formats import facecheck
-from diflux.formats.series import FieldSeries, iso_time
+from diflux.formats.series import FieldSeries, coverage_gaps, iso_time
 
 __all__ = [
     "MagpyDI",
@@ -363,9 +363,17 @@ def magpy_to_session(
     if variometer is not None:
         a, b = span(variometer)
         session["variometer"] = variometer.variometer_block(a, b)
+        warnings.extend(
+            coverage_gaps(
+                variometer, [p.time for p in di.positions], [f"line {p.line}" for p in di.positions]
+            )
+        )
     if scalar is not None:
         a, b = span(scalar)
         session["scalar"] = scalar.scalar_block(a, b)
+        warnings.extend(
+            coverage_gaps(scalar, [p.time for p in di.positions], [f"line {p.line}" for p in di.positions])
+        )
     elif di.ppm:
         session["scalar"] = {"samples": [{"time": iso_time(t), "f": f} for t, f in di.ppm]}
     elif variometer is not None and variometer.has_scalar:

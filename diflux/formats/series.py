@@ -184,6 +184,47 @@ class FieldSeries:
         return {"samples": [{"time": iso_time(t), "f": fv} for t, fv in zip(w.times[good], fs, strict=True)]}
 
 
+def coverage_gaps(series: FieldSeries, times: list[np.datetime64], labels: list[str],
+                  elements: str | None = None) -> list[str]:  # fmt: skip
+    """Warnings for reading times the series does not cover or has a gap at.
+
+    ``times``: reading times (datetime64); ``labels``: how to name each reading (e.g. its
+    file line).  A reading is covered when valid samples (all ``elements``, default the
+    vector ones) lie on both sides within 1.5 sampling steps (at least 2 s).  Returns one
+    line per problem (readings grouped), empty when all is well.
+    """
+    if len(series) == 0:
+        return [f"{series.source}: no samples at all"]
+    keys = elements or "".join(k for k in series.values if k not in ("F", "S", "G")) or series.elements
+    good = np.ones(len(series), dtype=bool)
+    for k in keys:
+        if k in series.values:
+            good &= np.isfinite(series.values[k])
+    t = series.times[good]
+    steps = np.diff(series.times).astype(np.int64)
+    step = int(np.median(steps)) if steps.size else 1000
+    tol = np.int64(max(1.5 * step, 2000))
+    outside, gaps = [], []
+    for when, lab in zip(times, labels, strict=True):
+        w = np.datetime64(when, "ms")
+        if w < series.times[0] or w > series.times[-1]:
+            outside.append(lab)
+            continue
+        i = int(np.searchsorted(t, w))
+        before = i > 0 and (w - t[i - 1]).astype(np.int64) <= tol
+        after = i < t.size and (t[i] - w).astype(np.int64) <= tol
+        exact = i < t.size and t[i] == w
+        if not (exact or (before and after)):
+            gaps.append(lab)
+    out = []
+    span = f"{iso_time(series.times[0])} to {iso_time(series.times[-1])}"
+    if outside:
+        out.append(f"{series.source}: data ({span}) do not cover the reading(s) at {', '.join(outside)}")
+    if gaps:
+        out.append(f"{series.source}: gap in the data at the reading(s) at {', '.join(gaps)}")
+    return out
+
+
 def missing_to_nan(a: np.ndarray) -> np.ndarray:
     """Replace the 99999/88888 markers (and anything above 88887) by NaN, in place; returns a."""
     a[np.abs(a) >= MISSING_THRESHOLD] = np.nan
