@@ -76,7 +76,7 @@ def discover(root: Path, variometer: Path | None = None) -> tuple[list[Path], li
                 continue
             p = Path(dirpath) / name
             low = name.lower()
-            if low.endswith(SERIES_SUFFIXES) or low.endswith(".sec.zip"):
+            if low.endswith(SERIES_SUFFIXES) or low.endswith((".sec.gz", ".min.gz")):
                 series.append(p)
             elif _is_di_file(p):
                 di.append(p)
@@ -84,7 +84,11 @@ def discover(root: Path, variometer: Path | None = None) -> tuple[list[Path], li
         series = (
             [variometer]
             if variometer.is_file()
-            else sorted(q for q in variometer.rglob("*") if q.suffix.lower() in SERIES_SUFFIXES)
+            else sorted(
+                q
+                for q in variometer.rglob("*")
+                if q.name.lower().endswith(SERIES_SUFFIXES + (".sec.gz", ".min.gz"))
+            )
         )
     return di, series
 

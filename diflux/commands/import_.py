@@ -18,7 +18,7 @@ FORMAT is one of
   xlsm       USGS/DMI residual-method spreadsheet (.xlsm; needs the optional openpyxl)
   auto       recognise the format from the file's content (the default)
 
---variometer and --scalar take IAGA-2002 files (1-second or 1-minute, plain or .zip) or
+--variometer and --scalar take IAGA-2002 files (1-second or 1-minute, plain, .gz or .zip) or
 ImagCDF files.  Only a window around the readings is kept.  Without --scalar, F comes from the
 file itself (PPM block, f values) or from the variometer file's F column.  Every convention
 the importer had to decide (mark faces, 0/180 meridian lines, the field's sense) is reported
@@ -34,7 +34,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("format", metavar="FORMAT", choices=["auto", "magpy", "usgs-json", "xlsm"],
                    help="auto, magpy, usgs-json or xlsm")  # fmt: skip
     p.add_argument("file", metavar="FILE", help="the DI file to convert")
-    p.add_argument("--variometer", metavar="FILE", help="IAGA-2002 (.sec/.min/.zip) or ImagCDF")
+    p.add_argument("--variometer", metavar="FILE", help="IAGA-2002 (.sec/.min, .gz/.zip) or ImagCDF")
     p.add_argument("--scalar", metavar="FILE", help="scalar (F) data: IAGA-2002 or ImagCDF")
     p.add_argument(
         "-o", "--output", metavar="SESSION",

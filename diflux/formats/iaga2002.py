@@ -14,6 +14,7 @@ from __future__ import annotations
 import io
 import re
 import zipfile
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -35,7 +36,7 @@ def looks_like_iaga2002(head: bytes) -> bool:
 
 
 def _read_members(path: Path) -> list[tuple[str, bytes]]:
-    """(source name, content) of a plain file, or of every data file in a ``.zip``."""
+    """(source name, content) of a plain or gzipped file, or of every data file in a ``.zip``."""
     try:
         if path.suffix.lower() == ".zip":
             with zipfile.ZipFile(path) as zf:
@@ -44,13 +45,21 @@ def _read_members(path: Path) -> list[tuple[str, bytes]]:
                     raise InputError("the zip archive is empty", source=str(path))
                 data_names = [n for n in names if n.lower().endswith((".sec", ".min", ".txt", ".iaga"))]
                 return [(f"{path}!{n}", zf.read(n)) for n in sorted(data_names or names[:1])]
-        return [(str(path), path.read_bytes())]
+        data = path.read_bytes()
+        if data[:2] == b"\x1f\x8b":  # gzip (e.g. wic20180829vsec.sec.gz)
+            import gzip  # noqa: PLC0415
+
+            try:
+                data = gzip.decompress(data)
+            except (EOFError, gzip.BadGzipFile, zlib.error) as err:
+                raise InputError(f"cannot read the gzip file: {err}", source=str(path)) from None
+        return [(str(path), data)]
     except (OSError, zipfile.BadZipFile) as err:
         raise InputError(f"cannot read: {err}", source=str(path)) from None
 
 
 def read_iaga2002(path: str | Path) -> FieldSeries:
-    """Read an IAGA-2002 file (plain or ``.zip``) into a :class:`FieldSeries`.
+    """Read an IAGA-2002 file (plain, gzipped or ``.zip``) into a :class:`FieldSeries`.
 
     A zip archive may hold several files (e.g. the days of a month): they are joined in time
     order and must record the same elements.  Raises :class:`InputError` naming the file (and
