@@ -30,6 +30,46 @@ BLUNDERS = {
 }
 
 
+def dip_equator_latitude(longitude: float, day: str | None = None) -> float:
+    """Geographic latitude (deg) of the magnetic dip equator (IGRF I = 0) at ``longitude`` (deg).
+
+    Bisection on IGRF's inclination between 40 S and 40 N (the dip equator stays within about
+    15 deg of the geographic one); ``day`` ISO date, today by default.  Accurate to 0.001 deg.
+    """
+    from datetime import UTC, datetime
+
+    from diflux.expected import igrf_field
+
+    day = day or datetime.now(UTC).date().isoformat()
+
+    def inc(lat: float) -> float:
+        return igrf_field(lat, longitude, 0.0, day)[1]
+
+    lo, hi = -40.0, 40.0
+    i_lo = inc(lo)
+    if i_lo * inc(hi) > 0:
+        raise ValueError(f"no dip equator between 40 S and 40 N at longitude {longitude:g}")
+    while hi - lo > 1e-3:
+        mid = 0.5 * (lo + hi)
+        i_mid = inc(mid)
+        if (i_mid < 0) == (i_lo < 0):
+            lo, i_lo = mid, i_mid
+        else:
+            hi = mid
+    return round(0.5 * (lo + hi), 3)
+
+
+def training_station(latitude: float, longitude: float, what: str = "") -> dict[str, Any]:
+    """A practice station at ``latitude``, ``longitude`` (deg), one pillar ``A`` and a mark."""
+    name = f"training at {latitude:g} deg, {longitude:g} deg" + (f" ({what})" if what else "")
+    return {
+        "code": "TRN", "name": name,
+        "latitude": latitude, "longitude": longitude, "elevation": 0,
+        "pillars": {"A": {"f_difference": 0.0}},
+        "marks": {"M1": {"pillar": "A", "azimuth": 178.3455}},
+    }  # fmt: skip
+
+
 def apply_blunder(kind: str, hz: float, v: float) -> tuple[float, float]:
     """The circle readings (deg) as written down with blunder ``kind``."""
     if kind == "misread":
@@ -88,7 +128,7 @@ class Trainer:
         out: dict[str, Any] = {}
         times = sorted(parse_iso(r.time).timestamp() for r in m.readings)
         if len(times) > 1:
-            out["time per reading (s)"] = round((times[-1] - times[0]) / (len(times) - 1), 1)
+            out["time per reading (s)"] = _round((times[-1] - times[0]) / (len(times) - 1), 1)
         caught = [rid for rid in m.blunders if not m.reading(rid).active]
         missed = [rid for rid in m.blunders if m.reading(rid).active]
         out["blunders injected"] = len(m.blunders)
@@ -103,21 +143,26 @@ class Trainer:
         r = sol.result
         t_ref = parse_iso(r["reference_time"]).timestamp()
         truth = self.sim.truth(t_ref)
-        out["D error (arcsec)"] = round((r["D"] - math.degrees(truth.D)) * 3600.0, 1)
-        out["I error (arcsec)"] = round((r["I"] - math.degrees(truth.I)) * 3600.0, 1)
-        out["F error (nT)"] = round(r["F"] - truth.F, 2)
+        out["D error (arcsec)"] = _round((r["D"] - math.degrees(truth.D)) * 3600.0, 1)
+        out["I error (arcsec)"] = _round((r["I"] - math.degrees(truth.I)) * 3600.0, 1)
+        out["F error (nT)"] = _round(r["F"] - truth.F, 2)
         p = self.sim.parameters()
-        out["delta error (arcmin)"] = round(r["delta"] * 60 - p["delta_arcmin"], 2)
-        out["epsilon error (arcmin)"] = round(r["epsilon"] * 60 - p["eps_arcmin"], 2)
-        out["S offset error (nT)"] = round(r["s_offset"] - p["s_off"], 2)
+        out["delta error (arcmin)"] = _round(r["delta"] * 60 - p["delta_arcmin"], 3)
+        out["epsilon error (arcmin)"] = _round(r["epsilon"] * 60 - p["eps_arcmin"], 3)
+        out["S offset error (nT)"] = _round(r["s_offset"] - p["s_off"], 2)
         bl = r.get("baseline")
         if bl and bl.get("orientation") == "HEZ":
             tb = self.sim.base_values(t_ref)["variometer"]
-            out["HB error (nT)"] = round(bl["H"] - tb["HB"], 2)
-            out["DB error (arcsec)"] = round(_wrap(bl["D"] - tb["DB_deg"]) * 3600.0, 1)
-            out["ZB error (nT)"] = round(bl["Z"] - tb["ZB"], 2)
-        out["sigma_S (nT)"] = round(r["sigma_s"], 2) if r.get("sigma_s") is not None else None
+            out["HB error (nT)"] = _round(bl["H"] - tb["HB"], 2)
+            out["DB error (arcsec)"] = _round(_wrap(bl["D"] - tb["DB_deg"]) * 3600.0, 1)
+            out["ZB error (nT)"] = _round(bl["Z"] - tb["ZB"], 2)
+        out["sigma_S (nT)"] = _round(r["sigma_s"], 2) if r.get("sigma_s") is not None else None
         return out
+
+
+def _round(x: float, n: int) -> float:
+    """``round(x, n)`` without a negative zero (-0.004 -> 0.0, not -0.0)."""
+    return round(x, n) + 0.0
 
 
 def _wrap(deg: float) -> float:

@@ -53,26 +53,29 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from diflux.drivers.config import load_station
-    from diflux.scheme import default_scheme
+    from diflux.scheme import default_scheme, scheme_by_name
     from diflux.ui.app import DifluxApp
     from diflux.ui.launch import (
         config_for_station,
-        default_out_dir,
         hub_backend,
+        make_out_dir,
         manual_backend,
         open_journal,
         run_app,
         simulated_backend,
+        stop_quietly,
     )
 
     station = load_station(args.station)
+    if args.scheme is not None:
+        scheme_by_name(args.scheme, 60.0, args.alpha)  # unknown names and bad YAML, early
     if args.resume:
-        out_dir = Path(args.out) if args.out else Path(args.resume).parent
+        out_dir = make_out_dir(args.out or Path(args.resume).parent, station.code)
     else:
-        out_dir = Path(args.out) if args.out else default_out_dir(station.code)
-        out_dir.mkdir(parents=True, exist_ok=True)
+        out_dir = make_out_dir(args.out, station.code)
     journal, measurement, warnings = open_journal(out_dir, args.resume)
     pillar = args.pillar
+    backend = None
     try:
         if args.manual:
             backend = manual_backend()
@@ -81,19 +84,19 @@ def run(args: argparse.Namespace) -> int:
         else:
             backend, sim = simulated_backend(station=args.station)
             pillar = pillar or sim.pillar
-    except BaseException:
+        cfg = config_for_station(station, pillar, entry_unit=args.unit, sensor_sign=args.sign,
+                                 observer=args.observer, field_f=args.field_f)  # fmt: skip
+        if args.manual and cfg.field_f is None:
+            cfg.field_f = cfg.expected_field.get("F")
+        inc = float(cfg.expected_field.get("I", 60.0))
+        scheme_name = args.scheme or default_scheme(inc).name
+        app = DifluxApp(backend, journal, out_dir, measurement=measurement, config=cfg,
+                        scheme_name=scheme_name, alpha=args.alpha,
+                        resume_warnings=warnings)  # fmt: skip
+        code = run_app(app)
+    finally:  # also on Ctrl+C / SIGINT: the simulators' ptys and links are removed
+        stop_quietly(backend)
         journal.close()
-        raise
-    cfg = config_for_station(station, pillar, entry_unit=args.unit, sensor_sign=args.sign,
-                             observer=args.observer, field_f=args.field_f)  # fmt: skip
-    if args.manual and cfg.field_f is None:
-        cfg.field_f = cfg.expected_field.get("F")
-    inc = float(cfg.expected_field.get("I", 60.0))
-    scheme_name = args.scheme or default_scheme(inc).name
-    app = DifluxApp(backend, journal, out_dir, measurement=measurement, config=cfg,
-                    scheme_name=scheme_name, alpha=args.alpha,
-                    resume_warnings=warnings)  # fmt: skip
-    code = run_app(app)
     for w in warnings:
         print(f"diflux measure: {w}")
     if app.outputs:

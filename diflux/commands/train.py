@@ -17,10 +17,17 @@ errors, time per reading, blunders caught), plus the session file, report and jo
 
 --autopilot runs a complete session hands-free through the same UI (headless).
 
+Where: the bundled station (Niemegk, I about 67 deg) unless --station, --latitude/--longitude
+(a geographic position: the field there comes from IGRF) or --equatorial (a site on the
+magnetic dip equator, I about 0, at --longitude).  Note that a small --latitude is not
+equatorial practice: the dip equator is far from the geographic one (at 12.68 E it lies near
+11 N; --latitude -3 gives I about -35 deg).  --field D,I,F sets the main field directly.
+
 examples:
   diflux train
   diflux train --autopilot --seed 3 --out demo
-  diflux train --latitude -5 --longitude -40 --scheme equatorial   (equatorial practice)
+  diflux train --equatorial                                        (equatorial practice, I ~ 0)
+  diflux train --field 1.2,3,34000 --scheme equatorial             (a field of your choice)
   diflux train --blunders misread,gon,face --delta 4 --eps -5
   diflux train --autopilot --resume demo/journal.jsonl             (continue after a crash)
 """
@@ -28,100 +35,169 @@ examples:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--autopilot", action="store_true", help="run the session hands-free (headless)")
-    p.add_argument("--seed", type=int, default=1, help="seed of the simulated field and noise (1)")
-    p.add_argument("--out", metavar="DIR", help="output directory (default: diflux-training-TIME)")
+    p.add_argument(
+        "--seed", type=int, default=1, help="seed of the simulated field and noise (default: %(default)s)"
+    )
+    p.add_argument("--out", metavar="DIR", help="output directory (default: a new diflux-training-TIME)")
     p.add_argument("--resume", metavar="JOURNAL", help="continue the session of this journal")
     p.add_argument("--station", metavar="STATION.yaml", help="station profile (bundled default)")
-    p.add_argument("--latitude", type=float, help="practise at this latitude (deg) instead")
-    p.add_argument("--longitude", type=float, default=12.68, help="with --latitude (deg, 12.68)")
-    p.add_argument("--field", metavar="D,I,F", help="main field instead of IGRF (deg, deg, nT)")
+    p.add_argument(
+        "--latitude",
+        type=float,
+        help="practise at this geographic latitude (deg, north positive) instead of the station; "
+        "the field comes from IGRF",
+    )
+    p.add_argument(
+        "--longitude",
+        type=float,
+        default=None,
+        help="geographic longitude (deg, east positive) for --latitude or --equatorial "
+        f"(default: {DEFAULT_LONGITUDE:g}, that of the bundled station)",
+    )
+    p.add_argument(
+        "--equatorial",
+        action="store_true",
+        help="equatorial practice: a site on the magnetic dip equator (IGRF I = 0) at --longitude, "
+        "with the equatorial scheme",
+    )
+    p.add_argument(
+        "--field",
+        metavar="D,I,F",
+        help="main field instead of IGRF: D (deg), I (deg), F (nT), e.g. 1,0,34000 for I = 0",
+    )
     p.add_argument(
         "--scheme",
         default=None,
-        help="adjust-s, adjust-s-ab (default), equatorial, conventional or a YAML file",
+        help="adjust-s, adjust-s-ab, equatorial, conventional or a YAML file (default: "
+        "adjust-s-ab; equatorial when |I| < 30 deg)",
     )
     p.add_argument("--alpha", type=float, help="tilt alpha (deg); default from the inclination")
-    p.add_argument("--unit", choices=("deg", "gon", "dms"), default="deg", help="angle unit")
-    p.add_argument("--delta", type=float, default=2.5, help="sensor misalignment delta (arcmin)")
-    p.add_argument("--eps", type=float, default=-3.5, help="sensor misalignment eps (arcmin)")
-    p.add_argument("--offset", type=float, default=6.0, help="fluxgate offset (nT)")
-    p.add_argument("--sign", type=int, choices=(1, -1), default=1, help="sensor sign")
-    p.add_argument("--noise", type=float, default=0.05, help="fluxgate noise (nT rms)")
+    p.add_argument(
+        "--unit",
+        choices=("deg", "gon", "dms"),
+        default="deg",
+        help="angle entry unit (default: %(default)s)",
+    )
+    p.add_argument(
+        "--delta", type=float, default=2.5, help="sensor misalignment delta (arcmin, default: %(default)s)"
+    )
+    p.add_argument(
+        "--eps", type=float, default=-3.5, help="sensor misalignment epsilon (arcmin, default: %(default)s)"
+    )
+    p.add_argument("--offset", type=float, default=6.0, help="fluxgate offset (nT, default: %(default)s)")
+    p.add_argument("--sign", type=int, choices=(1, -1), default=1, help="sensor sign (default: %(default)s)")
+    p.add_argument("--noise", type=float, default=0.05, help="fluxgate noise (nT rms, default: %(default)s)")
     p.add_argument(
         "--blunders",
         default="misread",
-        help="comma list of misread, gon, face to inject; 'none' for none (misread)",
+        help="comma list of misread, gon, face to inject; 'none' for none (default: %(default)s)",
     )
     p.add_argument("--disturbed", action="store_true", help="a disturbed field (tens of nT/min)")
     p.add_argument("--stop-after", type=int, help=argparse.SUPPRESS)  # tests: hang after N
 
 
-def run(args: argparse.Namespace) -> int:
+#: Longitude (deg E) of the bundled station, the default for --latitude and --equatorial.
+DEFAULT_LONGITUDE = 12.68
+
+
+def check_arguments(args: argparse.Namespace) -> dict:
+    """Validate every argument before anything is created; returns the derived settings
+    (``blunders``, ``station``, ``field``, ``errors``).  Raises InputError naming the option."""
+    import math
+
     from diflux.errors import InputError
-    from diflux.journal import read_journal
-    from diflux.scheme import default_scheme, scheme_by_name
+    from diflux.scheme import scheme_by_name
     from diflux.sim.theodolite import InstrumentErrors
-    from diflux.training import BLUNDERS, Autopilot, Trainer
-    from diflux.ui.app import DifluxApp
-    from diflux.ui.launch import (
-        config_for_station,
-        default_out_dir,
-        field_tuple,
-        open_journal,
-        run_app,
-        simulated_backend,
-    )
+    from diflux.training import BLUNDERS, dip_equator_latitude, training_station
+    from diflux.ui.launch import field_tuple
 
     blunders = [] if args.blunders in ("none", "") else args.blunders.split(",")
     for b in blunders:
         if b not in BLUNDERS:
             raise InputError(f"unknown blunder {b!r} (use {', '.join(BLUNDERS)} or none)",
                              source="--blunders")  # fmt: skip
+    for opt in ("delta", "eps", "offset", "noise", "alpha"):
+        val = getattr(args, opt)
+        if val is not None and not math.isfinite(val):
+            raise InputError(f"{val} is not a number", source=f"--{opt}")
+    if args.noise < 0:
+        raise InputError(f"{args.noise:g} nT: the noise cannot be negative", source="--noise")
+    lon = DEFAULT_LONGITUDE if args.longitude is None else args.longitude
+    if not -180 <= lon <= 360:
+        raise InputError(f"{lon:g} is not a longitude (-180 to 360 deg)", source="--longitude")
+    if args.longitude is not None and args.latitude is None and not args.equatorial:
+        raise InputError("needs --latitude or --equatorial", source="--longitude")
+    if args.equatorial and args.latitude is not None:
+        raise InputError("choose --latitude or --equatorial, not both", source="--equatorial")
+    station = args.station
+    if args.latitude is not None:
+        if not -90 <= args.latitude <= 90:
+            raise InputError(f"{args.latitude:g} is not a latitude (-90 to 90 deg)", source="--latitude")
+        station = training_station(args.latitude, lon)
+    elif args.equatorial:
+        station = training_station(dip_equator_latitude(lon), lon, "dip equator")
+    field = field_tuple(args.field)
+    errors = InstrumentErrors.from_arcmin(args.delta, args.eps, args.offset, args.sign)
+    if args.scheme is not None:
+        scheme_by_name(args.scheme, 60.0, args.alpha)  # unknown names and bad YAML, early
+    return {"blunders": blunders, "station": station, "field": field, "errors": errors}
+
+
+def run(args: argparse.Namespace) -> int:
+    from diflux.journal import read_journal
+    from diflux.scheme import default_scheme, scheme_by_name
+    from diflux.training import Autopilot, Trainer
+    from diflux.ui.app import DifluxApp
+    from diflux.ui.launch import (
+        config_for_station,
+        make_out_dir,
+        open_journal,
+        run_app,
+        simulated_backend,
+        stop_quietly,
+    )
+
+    checked = check_arguments(args)
+    blunders, station, field = checked["blunders"], checked["station"], checked["field"]
     seed = args.seed
     if args.resume:
         events = read_journal(args.resume).events
         info = next((e.get("training") for e in events if e.get("type") == "session"), None)
-        if info:
-            seed, blunders = int(info.get("seed", seed)), list(info.get("blunders", blunders))
-        out_dir = Path(args.out) if args.out else Path(args.resume).parent
+        if isinstance(info, dict):
+            try:
+                seed, blunders = int(info.get("seed", seed)), list(info.get("blunders", blunders))
+            except (TypeError, ValueError):
+                pass  # a damaged training entry: the options given are used
+        out_dir = make_out_dir(args.out or Path(args.resume).parent, "training")
     else:
-        out_dir = Path(args.out) if args.out else default_out_dir("training")
-        out_dir.mkdir(parents=True, exist_ok=True)
-    station = args.station
-    if args.latitude is not None:
-        if not -90 <= args.latitude <= 90:
-            raise InputError(f"{args.latitude:g} is not a latitude", source="--latitude")
-        station = {
-            "code": "TRN", "name": f"training at {args.latitude:g} deg",
-            "latitude": args.latitude, "longitude": args.longitude, "elevation": 0,
-            "pillars": {"A": {"f_difference": 0.0}},
-            "marks": {"M1": {"pillar": "A", "azimuth": 178.3455}},
-        }  # fmt: skip
-    errors = InstrumentErrors.from_arcmin(args.delta, args.eps, args.offset, args.sign)
-    field = field_tuple(args.field)
+        out_dir = make_out_dir(args.out, "training")
     journal, measurement, warnings = open_journal(out_dir, args.resume)
+    backend = None
     try:
         backend, sim = simulated_backend(
-            seed=seed, station=station, field=field, errors=errors, disturbed=args.disturbed
+            seed=seed, station=station, field=field, errors=checked["errors"], disturbed=args.disturbed
         )
-    except BaseException:
+        sim.fluxgate.noise = float(args.noise)
+        cfg = config_for_station(sim.station, sim.pillar, entry_unit=args.unit, sensor_sign=args.sign,
+                                 observer="trainee", theodolite="virtual", fluxgate="simulated",
+                                 capture_window=0.3)  # fmt: skip
+        if field is not None:
+            cfg.expected_field = {"D": round(field[0], 1), "I": round(field[1], 1), "F": field[2]}
+        inc = float(cfg.expected_field.get("I", 60.0))
+        if args.equatorial and args.scheme is None:
+            scheme_name = "equatorial"
+        else:
+            scheme_name = args.scheme or (default_scheme(inc).name if abs(inc) < 30 else "adjust-s-ab")
+        scheme_by_name(scheme_name, inc, args.alpha)  # a clear error before the UI starts
+        trainer = Trainer(sim, blunders, seed)
+        app = DifluxApp(backend, journal, out_dir, measurement=measurement, config=cfg,
+                        scheme_name=scheme_name, alpha=args.alpha, training=trainer,
+                        resume_warnings=warnings)  # fmt: skip
+        autopilot = Autopilot(stop_after=args.stop_after) if args.autopilot else None
+        code = run_app(app, autopilot)
+    finally:  # also on Ctrl+C / SIGINT: the simulators' ptys and links are removed
+        stop_quietly(backend)
         journal.close()
-        raise
-    sim.fluxgate.noise = float(args.noise)
-    cfg = config_for_station(sim.station, sim.pillar, entry_unit=args.unit, sensor_sign=args.sign,
-                             observer="trainee", theodolite="virtual", fluxgate="simulated",
-                             capture_window=0.3)  # fmt: skip
-    if field is not None:
-        cfg.expected_field = {"D": round(field[0], 1), "I": round(field[1], 1), "F": field[2]}
-    inc = float(cfg.expected_field.get("I", 60.0))
-    scheme_name = args.scheme or (default_scheme(inc).name if abs(inc) < 30 else "adjust-s-ab")
-    scheme_by_name(scheme_name, inc, args.alpha)  # a clear error before the UI starts
-    trainer = Trainer(sim, blunders, seed)
-    app = DifluxApp(backend, journal, out_dir, measurement=measurement, config=cfg,
-                    scheme_name=scheme_name, alpha=args.alpha, training=trainer,
-                    resume_warnings=warnings)  # fmt: skip
-    autopilot = Autopilot(stop_after=args.stop_after) if args.autopilot else None
-    code = run_app(app, autopilot)
     for w in warnings:
         print(f"diflux train: {w}")
     if app.outputs:

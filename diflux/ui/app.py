@@ -7,6 +7,9 @@ only way state changes: the event is appended to the journal (fsync) and only th
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
+import signal
 from pathlib import Path
 from typing import Any
 
@@ -71,10 +74,17 @@ class DifluxApp(App):
         self.final: Solution | None = None
         self.score: dict | None = None
         self.exit_code = 0
+        self.interrupted: int | None = None  # the signal that stopped the app (SIGINT, SIGTERM)
 
     # -- life cycle ------------------------------------------------------------------------------
 
     def on_mount(self) -> None:
+        # SIGINT/SIGTERM end the app the normal way (unmount stops the instruments and removes
+        # the simulators' links, the journal is closed); the command then reports "interrupted"
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):
+                loop.add_signal_handler(sig, self._on_signal, sig)
         self.backend.start()
         if self.resumed:
             self.push_screen(MeasureScreen())
@@ -87,7 +97,19 @@ class DifluxApp(App):
         else:
             self.push_screen(SetupScreen(self.setup_config, self.scheme_name, self.alpha))
 
+    def _on_signal(self, sig: int) -> None:
+        self.interrupted = sig
+        self.exit_code = 128 + int(sig)
+        task = getattr(self, "autopilot_task", None)
+        if task is not None:
+            task.cancel()  # Textual waits for the autopilot before it returns from run()
+        self.exit(return_code=self.exit_code)
+
     def on_unmount(self) -> None:
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):
+                loop.remove_signal_handler(sig)
         self.backend.stop()
         self.journal.close()
 

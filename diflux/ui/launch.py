@@ -7,6 +7,7 @@ a hub on a user's instruments file, or no instruments (manual S).
 
 from __future__ import annotations
 
+import asyncio
 import math
 import os
 from datetime import UTC, datetime
@@ -157,18 +158,26 @@ def run_app(app: Any, autopilot: Any = None, headless: bool = False) -> int:
     if autopilot is not None:
 
         async def drive(pilot) -> None:
+            task = asyncio.ensure_future(autopilot.run(pilot))
+            app.autopilot_task = task  # cancelled by the app on SIGINT/SIGTERM
             try:
-                await autopilot.run(pilot)
+                await task
+            except asyncio.CancelledError:
+                pass
             except Exception as err:  # noqa: BLE001 - report, exit non-zero
                 app.autopilot_error = f"{type(err).__name__}: {err}"
-            app.exit()
+            app.exit(return_code=getattr(app, "exit_code", 0))
 
         app.run(headless=True, size=(80, 24), auto_pilot=drive)
+        if getattr(app, "interrupted", None) is not None:
+            raise KeyboardInterrupt
         err = getattr(app, "autopilot_error", None)
         if err:
             raise InputError(err, source="autopilot")
     else:
         app.run(headless=headless)
+    if getattr(app, "interrupted", None) is not None:
+        raise KeyboardInterrupt  # the command's cleanup runs, the CLI says "interrupted" (130)
     return int(getattr(app, "exit_code", 0))
 
 
