@@ -30,53 +30,124 @@ def _write_atomic(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def _dms(deg: float | None, std: float | None = None) -> str:
+def _dms(deg: float | None, std: float | None = None, *, show_std: bool = True) -> str:
+    """D°M'S" with as many decimals of the second as the std (deg) needs (at least 1)."""
     if deg is None or not math.isfinite(deg):
         return "--"
-    out = format_dms(deg)
-    if std is not None and math.isfinite(std):
-        out += f' ± {std * 3600:.1f}"'
+    n = decimals_for(std * 3600 if std is not None else None, 1, 3)
+    out = format_dms(deg, n)
+    if show_std and std is not None and math.isfinite(std):
+        out += f' ± {std * 3600:.{n}f}"'
     return out
 
 
-def _num(v: float | None, fmt: str = ".1f", std: float | None = None) -> str:
-    if v is None:
+def _arcsec(std_deg: float | None) -> str:
+    """A std in degrees as arcseconds with two significant digits."""
+    return "--" if std_deg is None else f'{_std_text(std_deg * 3600)}"'
+
+
+def _std_text(std: float | None) -> str:
+    """A std with two significant digits (at least one decimal)."""
+    if std is None or not math.isfinite(std):
         return "--"
-    out = format(v, fmt)
-    if std is not None:
-        out += f" ± {format(std, fmt)}"
+    return f"{std:.{decimals_for(std, 1)}f}"
+
+
+def _times(v: float | None, k: float) -> float | None:
+    return None if v is None else v * k
+
+
+def decimals_for(std: float | None, least: int = 1, most: int = 4) -> int:
+    """Decimals that show ``std`` with two significant digits (between ``least`` and ``most``)."""
+    if std is None or not math.isfinite(std) or std <= 0:
+        return least
+    return max(least, min(most, 1 - math.floor(math.log10(std))))
+
+
+def _num(v: float | None, fmt: str = ".1f", std: float | None = None, show_std: bool = True) -> str:
+    """``v`` (and `` ± std``) with enough decimals for the std; never ``-0.0``."""
+    if v is None or not math.isfinite(v):
+        return "--"
+    least = int(fmt.strip(".f") or 0)
+    n = decimals_for(std, least) if std is not None else least
+    out = _no_negative_zero(f"{v:.{n}f}")
+    if show_std and std is not None and math.isfinite(std):
+        out += f" ± {std:.{n}f}"
     return out
 
 
-def residual_plot(m: Measurement, sol: Solution, path: Path) -> Path:
-    """Residual (nT) of every reading against its geographic azimuth (deg); superseded
-    readings grey, flagged ones red.  Returns ``path``."""
-    import matplotlib
+def _no_negative_zero(text: str) -> str:
+    return text[1:] if text.startswith("-") and float(text) == 0 else text
 
-    matplotlib.use("Agg")
-    from matplotlib.figure import Figure
 
+def plot_points(m: Measurement, sol: Solution) -> list[dict[str, Any]]:
+    """The points of the residual plot: ``x`` azimuth of the telescope (deg, or the reading's
+    index when unknown), ``y`` residual (nT), ``label``, and ``kind``: ``used``, ``flagged``
+    (active but rejected by the solver) or ``superseded`` (replaced by a redo)."""
     rows = {int(r["index"]): r for r in sol.result.get("readings", [])}
-    fig = Figure(figsize=(7, 3.6), dpi=100)
-    ax = fig.add_subplot(1, 1, 1)
+    out = []
     for k, r in enumerate(m.readings):
         row = rows.get(k)
         if row is None or row.get("residual") is None:
             continue
         az = row.get("azimuth")
-        x = az if az is not None else k
-        colour = "0.6" if not r.active else ("tab:red" if r.id in sol.flagged else "tab:blue")
-        ax.plot([x], [row["residual"]], "o", color=colour)
-        ax.annotate(r.label, (x, row["residual"]), fontsize=7, xytext=(3, 3),
-                    textcoords="offset points")  # fmt: skip
-    ax.axhline(0.0, color="0.3", lw=0.8)
+        kind = "superseded" if not r.active else ("flagged" if r.id in sol.flagged else "used")
+        x = float(az) if az is not None else float(k)
+        out.append({"x": x, "y": float(row["residual"]), "label": r.label, "kind": kind})
+    return out
+
+
+def residual_limits(points: list[dict[str, Any]], sigma: float | None) -> tuple[float, float]:
+    """y-axis range (nT) of the residual plot: the used readings and +-2 sigma_S, with a margin;
+    superseded and flagged readings do not stretch it (they are drawn at the edge instead)."""
+    ys = [p["y"] for p in points if p["kind"] == "used"] or [p["y"] for p in points] or [0.0]
+    top = max(max(ys), 0.0, 2 * sigma if sigma else 0.0)
+    bottom = min(min(ys), 0.0, -2 * sigma if sigma else 0.0)
+    pad = max(0.15 * (top - bottom), 0.05)
+    return bottom - pad, top + pad
+
+
+def residual_plot(m: Measurement, sol: Solution, path: Path) -> Path:
+    """Residual (nT) of every reading against the azimuth of the telescope (deg), scaled to the
+    readings used; superseded readings as grey crosses, flagged ones red; a point outside the
+    range is drawn as a triangle at the edge with its value.  Returns ``path``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    points = plot_points(m, sol)
     sig = sol.result.get("sigma_s")
+    lo, hi = residual_limits(points, sig)
+    style = {
+        "used": {"marker": "o", "color": "tab:blue", "ls": "none"},
+        "flagged": {"marker": "o", "color": "tab:red", "ls": "none"},
+        "superseded": {"marker": "x", "color": "0.55", "ls": "none", "ms": 7},
+    }
+    fig = Figure(figsize=(7, 3.6), dpi=100)
+    ax = fig.add_subplot(1, 1, 1)
+    shown: set[str] = set()
+    for p in points:
+        y, extra = p["y"], {}
+        if not lo <= y <= hi:  # off the scale: a triangle at the edge, value written next to it
+            y = hi if p["y"] > hi else lo
+            extra = {"marker": "^" if p["y"] > hi else "v", "fillstyle": "none"}
+        label = p["kind"] if p["kind"] not in shown else None
+        shown.add(p["kind"])
+        ax.plot([p["x"]], [y], label=label, **{**style[p["kind"]], **extra})
+        text = p["label"] + (f" ({p['y']:+.1f} nT)" if extra else "")
+        ax.annotate(text, (p["x"], y), fontsize=7, xytext=(3, -9 if extra and y == hi else 3),
+                    textcoords="offset points", color=style[p["kind"]]["color"])  # fmt: skip
+    ax.axhline(0.0, color="0.3", lw=0.8)
     if sig:
         for y in (-2 * sig, 2 * sig):
             ax.axhline(y, color="0.7", lw=0.8, ls="--")
+    ax.set_ylim(lo, hi)
     ax.set_xlabel("azimuth of the telescope (deg)")
     ax.set_ylabel("residual (nT)")
-    ax.set_title(f"{m.config.station_code}: residuals (grey: superseded, red: flagged)")
+    ax.set_title(f"{m.config.station_code}: residuals (dashed: ±2 sigma_S)")
+    if points:
+        ax.legend(fontsize=7, loc="best")
     fig.tight_layout()
     fig.savefig(path)
     return path
@@ -108,16 +179,16 @@ def markdown(m: Measurement, sol: Solution, score: dict[str, Any] | None = None,
             "",
             "| | value | std |",
             "|---|---|---|",
-            f'| D | {_dms(r.get("D"))} | {_num((std.get("D") or 0) * 3600)}" |',
-            f'| I | {_dms(r.get("I"))} | {_num((std.get("I") or 0) * 3600)}" |',
+            f"| D | {_dms(r.get('D'), std.get('D'), show_std=False)} | {_arcsec(std.get('D'))} |",
+            f"| I | {_dms(r.get('I'), std.get('I'), show_std=False)} | {_arcsec(std.get('I'))} |",
             f"| F | {_num(r.get('F'))} nT | |",
-            f"| H | {_num(r.get('H'))} nT | {_num(std.get('H'))} nT |",
-            f"| Z | {_num(r.get('Z'))} nT | {_num(std.get('Z'))} nT |",
+            f"| H | {_num(r.get('H'), std=std.get('H'), show_std=False)} nT | {_std_text(std.get('H'))} nT |",
+            f"| Z | {_num(r.get('Z'), std=std.get('Z'), show_std=False)} nT | {_std_text(std.get('Z'))} nT |",
             "",
             "## Instrument",
             "",
-            f"- delta {_num((r.get('delta') or 0) * 60, '.2f', (std.get('delta') or 0) * 60)}', "
-            f"epsilon {_num((r.get('epsilon') or 0) * 60, '.2f', (std.get('epsilon') or 0) * 60)}'",
+            f"- delta {_num(_times(r.get('delta'), 60), '.2f', _times(std.get('delta'), 60))}', "
+            f"epsilon {_num(_times(r.get('epsilon'), 60), '.2f', _times(std.get('epsilon'), 60))}'",
             f"- S offset {_num(r.get('s_offset'), '.2f', std.get('s_offset'))} nT, "
             f"sigma_S {_num(r.get('sigma_s'), '.2f')} nT",
             "",
@@ -142,6 +213,7 @@ def markdown(m: Measurement, sol: Solution, score: dict[str, Any] | None = None,
         "|---|---|---|---|---|---|---|---|",
     ]
     rows = {int(x["index"]): x for x in r.get("readings", [])}
+    res_dec = decimals_for(r.get("sigma_s"), 2, 3)
     for k, rd in enumerate(m.readings):
         row = rows.get(k, {})
         res = row.get("residual")
@@ -152,7 +224,7 @@ def markdown(m: Measurement, sol: Solution, score: dict[str, Any] | None = None,
             note = sol.flagged[rd.id]
         lines.append(
             f"| {rd.id} | {rd.label} | {rd.time} | {rd.hz:.4f} | {rd.v:.4f} | {rd.s:.2f} | "
-            f"{'' if res is None else f'{res:+.2f}'} | {note} |"
+            f"{'' if res is None else _no_negative_zero(f'{res:+.{res_dec}f}')} | {note} |"
         )
     lines.append("")
     if plot_name:
