@@ -123,3 +123,13 @@ def test_original_and_its_converted_session_count_once(tmp_path: Path, capsys):
     rows = read_results_csv(out)
     assert [r["source"] for r in rows] == [str(conv)]
     assert "6a.txt: skipped" in capsys.readouterr().err
+
+
+def test_station_option_never_merges_two_stations(tmp_path: Path, capsys):
+    root = _tree(tmp_path, ("WIC", "NGK"))
+    out = tmp_path / "r.csv"
+    assert main(["batch", str(root), "--out", str(out), "--blv", str(tmp_path / "b.blv"),
+                 "--station", "WIC", "--progress", "off"]) == 0  # fmt: skip
+    assert read_blv(tmp_path / "b_NGK.blv").station == "NGK"
+    assert read_blv(tmp_path / "b_WIC.blv").station == "WIC"
+    assert "used only for sets without a code" in capsys.readouterr().err

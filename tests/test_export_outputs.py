@@ -86,3 +86,13 @@ def test_magpy_of_sessions_with_the_same_name_are_kept_apart(tmp_path: Path):
     files = sorted(f.name for f in out.iterdir())
     assert files == ["x_s.txt", "y_s.txt"]
     assert (out / "x_s.txt").read_text() != (out / "y_s.txt").read_text()
+
+
+def test_station_option_never_merges_two_stations(tmp_path: Path, capsys):
+    a = _session(tmp_path / "a.session.json", 0, "WIC")
+    b = _session(tmp_path / "b.session.json", 1, "NGK")
+    out = tmp_path / "x.blv"
+    assert main(["export", "blv", a, b, "--station", "WIC", "-o", str(out)]) == 2
+    assert "2 stations" in capsys.readouterr().err and not out.exists()
+    assert main(["export", "blv", a, "--station", "ABC", "-o", str(out)]) == 0
+    assert read_blv(out).station == "ABC"

@@ -550,9 +550,13 @@ def _write_blvs(pattern: str, rows: list[dict], station: str | None, root: Path)
 
     if not rows:
         return []
+    own = {r.get("station") for r in rows} - {None, "", "XXX"}
+    if station and len(own) > 1:  # --station names sets without a code, it never merges stations
+        print(f"diflux batch: the sets are of {len(own)} stations ({', '.join(sorted(own))}): "
+              f"--station {station} used only for sets without a code", file=sys.stderr)  # fmt: skip
     groups: dict[tuple[str, int], list[dict]] = {}
     for r in rows:
-        code = station or r.get("station") or "XXX"
+        code = (r.get("station") if len(own) > 1 else None) or station or r.get("station") or "XXX"
         groups.setdefault((code, int(str(r["reference_time"])[:4])), []).append(r)
     n_st = len({c for c, _ in groups})
     n_y = len({y for _, y in groups})

@@ -161,8 +161,16 @@ def _run(args: argparse.Namespace, InputError) -> int:  # noqa: N803
             raise InputError("no session could be evaluated")
         by_station: dict[str, list[dict]] = {}
         for p, r in results:
-            code = args.station or _station_code(p)
-            by_station.setdefault(code, []).append(r)
+            by_station.setdefault(_station_code(p), []).append(r)
+        real = sorted(set(by_station) - {"XXX"})
+        if args.station and len(real) > 1:
+            raise InputError(
+                f"the sessions are of {len(real)} stations ({', '.join(real)}): --station "
+                f"{args.station} would put them into one BLV file; leave --station out to get "
+                "one file per station"
+            )
+        if args.station:
+            by_station = {args.station: [r for _, r in results]}
         several = len(by_station) > 1
         if several and out is None:
             raise InputError(
