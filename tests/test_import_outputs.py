@@ -139,3 +139,19 @@ def test_variometer_gap_at_a_reading_warns(tmp_path: Path, capsys):
     assert msg.startswith(f"{gap}: ") and msg.endswith(f"line {line}")
     [(_, w_ok)] = import_file("magpy", di, variometer=MAGPY / "example5-0640-0820.sec")
     assert not any("gap" in x or "cover" in x for x in w_ok)
+
+
+def test_corrupt_variometer_file_names_file_line_and_problem(tmp_path: Path, capsys):
+    lines = _sec_lines()
+    hdr = next(i for i, ln in enumerate(lines) if ln.startswith("DATE"))
+    k = hdr + 2001
+    parts = lines[k].split()
+    parts[4] = "2x" + parts[4][2:]
+    lines[k] = "  ".join(parts) + "\n"
+    bad = tmp_path / "bad.sec"
+    bad.write_text("".join(lines))
+    di = _need(MAGPY / "example6a.txt")
+    assert main(["import", "magpy", str(di), "--variometer", str(bad)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"diflux import: {bad}: line ") and "non-numeric" in err
+    assert "cover" not in err and len(err.splitlines()) == 1
