@@ -76,6 +76,11 @@ def _num(v: float | None, fmt: str = ".1f", std: float | None = None, show_std: 
     return out
 
 
+def value_std(v: float | None, std: float | None, least: int = 1) -> str:
+    """``v ± std`` with two significant digits of the std (at least ``least`` decimals)."""
+    return _num(v, f".{least}f", std)
+
+
 def _no_negative_zero(text: str) -> str:
     return text[1:] if text.startswith("-") and float(text) == 0 else text
 

@@ -11,6 +11,7 @@ from textual.screen import Screen
 from textual.widgets import Header, Static
 
 from diflux.measurement import Measurement, Solution, quality_verdict
+from diflux.report_md import value_std
 from diflux.ui.widgets import StableFooter, fmt_angle, solution_text
 
 
@@ -22,16 +23,13 @@ def summary_text(m: Measurement, sol: Solution, paths: dict[str, Path],
         r = sol.result
         std = r.get("std") or {}
         lines.append(solution_text(r, ""))
-        lines.append(
-            f"H {r['H']:.1f} \u00b1{(std.get('H') or 0):.1f} nT   "
-            f"Z {r['Z']:.1f} \u00b1{(std.get('Z') or 0):.1f} nT"
-        )
+        lines.append(f"H {value_std(r['H'], std.get('H'))} nT   Z {value_std(r['Z'], std.get('Z'))} nT")
         bl = r.get("baseline")
         if bl and bl.get("orientation") == "HEZ":
             bs = bl.get("std") or {}
             lines.append(
-                f"base values: HB {bl['H']:.2f} \u00b1{(bs.get('H') or 0):.2f} nT  "
-                f"DB {fmt_angle(bl['D'], bs.get('D'))}  ZB {bl['Z']:.2f} \u00b1{(bs.get('Z') or 0):.2f} nT"
+                f"base values: HB {value_std(bl['H'], bs.get('H'), 2)} nT  "
+                f"DB {fmt_angle(bl['D'], bs.get('D'))}  ZB {value_std(bl['Z'], bs.get('Z'), 2)} nT"
             )
         elif bl:
             lines.append("base values: " + "  ".join(f"{k}B {bl[k]:.2f} nT" for k in "XYZ"))
