@@ -151,6 +151,7 @@ def test_bad_session_event_gives_a_clear_error(tmp_path):
     with pytest.raises(InputError, match="no session settings") as info:
         open_journal(tmp_path, str(p))
     assert str(p) in str(info.value)
+    assert "line 2: 'session' event skipped: 'scheme' is not a valid scheme" in str(info.value)
 
 
 def test_from_events_never_raises_on_garbage_values():

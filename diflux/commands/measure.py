@@ -40,14 +40,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", metavar="DIR", help="output directory (default: diflux-STATION-TIME)")
     p.add_argument("--pillar", help="the DI pillar (default: the first of the station)")
     p.add_argument("--observer", default="", help="observer's name")
-    p.add_argument("--unit", choices=("deg", "gon", "dms"), default="deg", help="angle entry unit")
+    p.add_argument(
+        "--unit", choices=("deg", "gon", "dms"), default="deg", help="angle entry unit (default: %(default)s)"
+    )
     p.add_argument(
         "--scheme",
         default=None,
-        help="adjust-s (default), adjust-s-ab, equatorial, conventional or a YAML file",
+        help="adjust-s, adjust-s-ab, equatorial, conventional or a YAML file (default: adjust-s; "
+        "equatorial when the expected |I| < 30 deg)",
     )
     p.add_argument("--alpha", type=float, help="tilt alpha (deg); default from the inclination")
-    p.add_argument("--sign", type=int, choices=(1, -1), default=1, help="sensor sign c")
+    p.add_argument(
+        "--sign", type=int, choices=(1, -1), default=1, help="sensor sign c (default: %(default)s)"
+    )
     p.add_argument("--field-f", type=float, help="constant F (nT) when there is no scalar")
 
 

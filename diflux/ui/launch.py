@@ -107,7 +107,8 @@ def open_journal(out_dir: Path, resume: str | None) -> tuple[Journal, Measuremen
     contents.warnings.extend(m.warnings)
     if m.scheme is None:
         journal.close()
-        raise InputError("the journal has no session settings yet: start a new session", resume)
+        why = f" ({m.warnings[0]})" if m.warnings else ""
+        raise InputError(f"the journal has no session settings yet{why}: start a new session", resume)
     return journal, m, contents.warnings
 
 
