@@ -22,10 +22,13 @@ def _readings(path):
 def test_kill_mid_session_then_resume(tmp_path):
     out = tmp_path / "run"
     journal = out / "journal.jsonl"
+    tmp = tmp_path / "tmp"  # the SIGKILLed run cannot remove its simulator links: keep them here
+    tmp.mkdir()
+    env = dict(os.environ, TMPDIR=str(tmp))
     cmd = [sys.executable, "-m", "diflux.cli", "train", "--autopilot", "--seed", "6",
            "--out", str(out), "--blunders", "none"]  # fmt: skip
     proc = subprocess.Popen(cmd + ["--stop-after", "6"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, start_new_session=True)  # fmt: skip
+                            stderr=subprocess.PIPE, start_new_session=True, env=env)  # fmt: skip
     try:
         deadline = time.monotonic() + 90
         while time.monotonic() < deadline:
@@ -48,7 +51,7 @@ def test_kill_mid_session_then_resume(tmp_path):
         fh.write(b'{"seq":999,"type":"reading","id":99,"hz":1')
     res = subprocess.run([sys.executable, "-m", "diflux.cli", "train", "--autopilot",
                           "--resume", str(journal)], capture_output=True, text=True,
-                         timeout=120)  # fmt: skip
+                         timeout=120, env=env)  # fmt: skip
     assert res.returncode == 0, res.stderr
     assert "damaged last line" in res.stdout
     assert (out / "journal.jsonl.damaged").exists()
@@ -66,3 +69,4 @@ def test_kill_mid_session_then_resume(tmp_path):
     assert result["status"] == "converged" and result["sigma_s"] < 1.0
     assert (out / "report.md").exists() and (out / "residuals.png").exists()
     assert read_journal(journal).warnings == []
+    assert len(list(tmp.glob("diflux-sim-*"))) == 1  # only the killed run's; the resumed one cleaned up
