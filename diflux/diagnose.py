@@ -147,6 +147,24 @@ def _groups(readings: list[dict], full: float) -> list[tuple[str, list[int]]]:
     return out
 
 
+def _vertical_parts(readings: list[dict], groups: list[tuple[str, list[int]]]) -> list[tuple[str, list[int]]]:
+    """Contiguous runs of inclined readings (from :func:`_groups`) without their first or
+    last readings -- a scale-test reading after a block written in the other unit, or a
+    block that starts late: prefixes and suffixes of at least 4 readings, not already groups.
+    Tried for a vertical-circle gon/degree slip only."""
+    out: list[tuple[str, list[int]]] = []
+    have = [sorted(g) for _, g in groups]
+    for name, idx in groups:
+        contiguous = idx == list(range(idx[0], idx[-1] + 1))
+        if not (contiguous and name.startswith(("inclined readings", "readings off the horizontal"))):
+            continue
+        for part in [idx[:k] for k in range(4, len(idx))] + [idx[k:] for k in range(1, len(idx) - 3)]:
+            if sorted(part) not in have:
+                have.append(sorted(part))
+                out.append((f"inclined readings {part[0]}-{part[-1]}", part))
+    return out
+
+
 def _candidates(m: dict, worst: list[int]):
     """Yield (kind, indices, description, modified mapping) hypotheses."""
     unit = m.get("angle_unit", "deg")
@@ -185,6 +203,10 @@ def _candidates(m: dict, worst: list[int]):
             yield ("gon_degree_slip", idx, f"{name}: horizontal circle {slip_name}",
                    changed(idx, set_("hz", slip)))  # fmt: skip
         if slip and all(_is_num(rd[i].get("v")) for i in idx):
+            yield ("gon_degree_slip", idx, f"{name}: vertical circle {slip_name}",
+                   changed(idx, set_("v", slip)))  # fmt: skip
+    for name, idx in _vertical_parts(rd, groups) if slip else []:
+        if all(_is_num(rd[i].get("v")) for i in idx):
             yield ("gon_degree_slip", idx, f"{name}: vertical circle {slip_name}",
                    changed(idx, set_("v", slip)))  # fmt: skip
     ten, one = (10.0 / 60.0) / to_deg, 1.0 / to_deg

@@ -71,3 +71,25 @@ def test_good_set_says_nothing_to_diagnose(clean, tmp_path, capsys):
     assert "nothing to diagnose" in capsys.readouterr().out
     assert main(["evaluate", str(p), "--diagnose", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["diagnosis"] == []
+
+
+def test_magpy_set_with_its_8_inclination_v_readings_in_gon():
+    """A real MagPy set (17 lines: the scale test after the 8 inclination readings) whose 8
+    inclination V readings were written in gon, the scale test not."""
+    from pathlib import Path
+
+    from diflux.commands.import_ import import_file
+
+    magpy = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "magpy"
+    if not (magpy / "example6a.txt").exists():
+        pytest.skip("reference data not present (../shared/data beside the repository)")
+    [(s, _)] = import_file("magpy", magpy / "example6a.txt", variometer=magpy / "example5-0640-0820.sec")
+    good = evaluate(s).as_dict()
+    m = copy.deepcopy(s)
+    inc = list(range(8, 16))
+    assert len(m["readings"]) == 17  # the scale test is reading 16
+    for i in inc:
+        m["readings"][i]["v"] = round(m["readings"][i]["v"] / 0.9, 9)
+    best = _best(m)
+    assert best["kind"] == "gon_degree_slip" and best["readings"] == inc
+    assert best["result"]["I"] == pytest.approx(good["I"], abs=1e-6)
