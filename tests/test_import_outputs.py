@@ -9,6 +9,7 @@ import pytest
 
 from diflux.cli import main
 from diflux.commands.import_ import import_file
+from diflux.errors import InputError
 from diflux.formats.iaga2002 import read_iaga2002
 from diflux.formats.imagcdf import write_imagcdf
 from diflux.session import load_session
@@ -67,6 +68,10 @@ def test_gon_file_with_a_gon_header_is_accepted(tmp_path: Path):
     gon.write_text("\n".join(out) + "\n")
     [(s, _)] = import_file("magpy", gon, variometer=MAGPY / "example5-0640-0820.sec")
     assert s["angle_unit"] == "gon" and len(s["readings"]) == 17
+    lying = tmp_path / "gon-said-deg.txt"  # and the other way round: refused
+    lying.write_text(gon.read_text().replace("# Abs-TheoUnit: gon", "# Abs-TheoUnit: deg"))
+    with pytest.raises(InputError, match="'# Abs-TheoUnit: deg' but the readings are in gon"):
+        import_file("magpy", lying, variometer=MAGPY / "example5-0640-0820.sec")
 
 
 def test_utf8_bom_is_accepted(tmp_path: Path):
