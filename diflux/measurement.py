@@ -40,6 +40,15 @@ from diflux.scheme import FieldGuess, Position, Prediction, Scheme, hz_from_phi,
 #: Readings needed before the live solution starts.
 MIN_READINGS = 5
 
+#: Largest believable sensor misalignment (deg): a live solution beyond it (an ill-determined
+#: set, e.g. the first readings near the magnetic equator) is not used for guidance.
+MAX_MISALIGNMENT_DEG = 1.0
+
+
+def plausible(solution: dict[str, Any]) -> bool:
+    """True when a solution's delta and epsilon (deg) are believable instrument errors."""
+    return all(abs(float(solution.get(k) or 0.0)) <= MAX_MISALIGNMENT_DEG for k in ("delta", "epsilon"))
+
 
 def iso(t: datetime | float) -> str:
     """ISO 8601 UTC text with milliseconds and a ``Z`` (from a datetime or POSIX seconds)."""
@@ -465,11 +474,12 @@ class Measurement:
         return math.degrees(math.atan2(y, x)) % 360.0
 
     def guess(self, solution: dict[str, Any] | None = None) -> FieldGuess | None:
-        """Field and instrument parameters for predictions: the live solution if any, else the
-        expected field of the configuration (None when neither is known)."""
+        """Field and instrument parameters for predictions: the live solution if any (and
+        :func:`plausible`), else the expected field of the configuration (None when neither is
+        known)."""
         c = self.config
         F = c.field_f or c.expected_field.get("F") or 50000.0
-        if solution and solution.get("D") is not None:
+        if solution and solution.get("D") is not None and plausible(solution):
             return FieldGuess(
                 D=float(solution["D"]),
                 I=float(solution["I"]),
@@ -720,7 +730,9 @@ def phi_hint(m: Measurement, position: int, solution: dict[str, Any] | None) -> 
     if pred is None:
         return "no zero of S expected here (tilt too steep)"
     unit = m.config.angle_unit
-    src = "solution" if solution and solution.get("D") is not None else "expected field"
+    src = (
+        "solution" if solution and solution.get("D") is not None and plausible(solution) else "expected field"
+    )
     if pred.hz is None:
         return f"S = 0 expected at azimuth {pred.phi:.2f} deg ({src}; read the mark first)"
 

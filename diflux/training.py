@@ -313,27 +313,23 @@ class Autopilot:
         m = app.measurement
         screen = app.screen
         sol = screen.solution.result if screen.solution and screen.solution.ok else None
-        pred = m.prediction(step.position, sol)
-        guess = m.guess(sol)
         pos = m.position(step.position)
-        if pred is None or pred.hz is None or guess is None:
-            self.log.append(f"skip {pos.label}: no prediction")
-            await pilot.press("f4")
-            return
-        hz, v = pred.hz, pred.xi
-        await self._goto(pilot, hz, v)
-        for _ in range(self.max_iter):
-            s = await self._settled_s(pilot)
-            if s is None:
+        # from the live solution first; when S cannot be nulled from there (an ill-determined
+        # early solution), once more from the expected field
+        for source in [sol, None] if sol is not None else [None]:
+            pred = m.prediction(step.position, source)
+            guess = m.guess(source)
+            if pred is None or pred.hz is None or guess is None:
+                continue
+            s = await self._null(pilot, m, pos, guess, pred.hz, pred.xi)
+            if s is not None and abs(s) <= self.tolerance:
                 break
-            if abs(s) <= self.tolerance:
-                break
-            phi = (hz - m.hz_mark_left() + m.config.mark_azimuth) % 360.0
-            if pos.adjust == "hz":
-                hz = (hz + null_step(guess, phi, v, s)) % 360.0
-            else:
-                v = (v + null_step_v(guess, phi, v, s)) % 360.0
-            await self._goto(pilot, hz, v)
+            self.log.append(f"{pos.label}: S {s} nT after nulling")
+        else:
+            if pred is None or pred.hz is None or guess is None:
+                self.log.append(f"skip {pos.label}: no prediction")
+                await pilot.press("f4")
+                return
         # the capture averages the window before the key press: let it start after the transient
         # of the last turn (a few time constants of the sensor, 0.45 s) has died away
         wait = self._last_move + m.config.capture_window + 0.45 - time.monotonic()
@@ -341,6 +337,24 @@ class Autopilot:
             await asyncio.sleep(wait)
         self.log.append(f"take {pos.label}")
         await self._take(pilot)
+
+    async def _null(self, pilot, m: Measurement, pos: Any, guess: Any, hz: float, v: float) -> float | None:
+        """Turn to ``hz``, ``v`` (deg) and null S with Newton steps; returns the last S (nT)."""
+        await self._goto(pilot, hz, v)
+        s = None
+        for _ in range(self.max_iter):
+            s = await self._settled_s(pilot)
+            if s is None or abs(s) <= self.tolerance:
+                break
+            phi = (hz - m.hz_mark_left() + m.config.mark_azimuth) % 360.0
+            if pos.adjust == "hz":
+                hz = (hz + null_step(guess, phi, v, s)) % 360.0
+            else:
+                v = (v + null_step_v(guess, phi, v, s)) % 360.0
+            await self._goto(pilot, hz, v)
+        else:
+            s = await self._settled_s(pilot)
+        return s
 
     async def _settled_s(self, pilot, min_wait: float | None = None) -> float | None:
         """S (nT) once the reading has settled after the last turn (mean of the newest samples)."""

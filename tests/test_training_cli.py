@@ -6,6 +6,7 @@ equatorial practice on the real dip equator."""
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import signal
 import subprocess
@@ -137,3 +138,21 @@ def test_sigint_removes_the_simulator_links(tmp_path):
     assert "Traceback" not in err
     assert list(tmp.glob("diflux-sim-*")) == []
     assert read_journal(out / "journal.jsonl").events  # the journal is intact
+
+
+def test_equatorial_autopilot_nulls_every_reading(tmp_path, capsys):
+    """End to end on the dip equator: the first live solutions are ill-determined there (QA run:
+    epsilon -69 deg after 7 readings); guidance falls back to the expected field, so every
+    reading is nulled (an earlier run took one at S = 13726 nT) and the result is true."""
+    out = tmp_path / "eq"
+    assert main(["train", "--equatorial", "--autopilot", "--seed", "2", "--out", str(out)]) == 0
+    assert "written to" in capsys.readouterr().out
+    session = json.loads((out / "session.json").read_text())
+    assert session["meta"]["scheme"] == "equatorial"
+    active = [r for r in session["readings"] if not r.get("superseded")]
+    assert len(active) >= 12 and max(abs(r["s"]) for r in active) < 10.0
+    result = json.loads((out / "result.json").read_text())
+    assert abs(result["I"]) < 0.05  # equatorial practice indeed
+    score = result["training"]
+    assert abs(score["D error (arcsec)"]) < 5 and abs(score["I error (arcsec)"]) < 5
+    assert abs(score["epsilon error (arcmin)"]) < 4 * result["std"]["epsilon"] * 60 + 0.05
