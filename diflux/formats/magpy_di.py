@@ -202,6 +202,7 @@ def parse_magpy_di(text: str, source: str = "<magpy>") -> MagpyDI:
             f"scale test, found {len(positions)}",
             source=source,
         )
+    _check_unit(positions, unit, source, header_lines.get("TheoUnit"))  # before the ranges
     for value, line in zip(miren, miren_lines, strict=True):
         if not 0.0 <= value <= full:
             raise InputError(f"mark reading {value} outside 0..{full:g} {unit}", source=source,
@@ -214,7 +215,6 @@ def parse_magpy_di(text: str, source: str = "<magpy>") -> MagpyDI:
     for p in positions:
         if abs(p.s) > 100000.0:
             raise InputError(f"fluxgate reading {p.s} nT is absurd", source=source, where=f"line {p.line}")
-    _check_unit(positions, unit, source, header_lines.get("TheoUnit"))
     return MagpyDI(header, unit, az, miren, positions, ppm, result, source)
 
 
