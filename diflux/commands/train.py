@@ -146,7 +146,7 @@ def check_arguments(args: argparse.Namespace) -> dict:
 def run(args: argparse.Namespace) -> int:
     from diflux.journal import read_journal
     from diflux.scheme import default_scheme, scheme_by_name
-    from diflux.training import Autopilot, Trainer
+    from diflux.training import BLUNDERS, Autopilot, Trainer
     from diflux.ui.app import DifluxApp
     from diflux.ui.launch import (
         config_for_station,
@@ -163,11 +163,11 @@ def run(args: argparse.Namespace) -> int:
     if args.resume:
         events = read_journal(args.resume).events
         info = next((e.get("training") for e in events if e.get("type") == "session"), None)
-        if isinstance(info, dict):
-            try:
-                seed, blunders = int(info.get("seed", seed)), list(info.get("blunders", blunders))
-            except (TypeError, ValueError):
-                pass  # a damaged training entry: the options given are used
+        if isinstance(info, dict):  # the seed and blunders of the session (a damaged entry: the options)
+            if isinstance(info.get("seed"), int):
+                seed = info["seed"]
+            if isinstance(info.get("blunders"), list):
+                blunders = [b for b in info["blunders"] if b in BLUNDERS]
         out_dir = make_out_dir(args.out or Path(args.resume).parent, "training")
     else:
         out_dir = make_out_dir(args.out, "training")
