@@ -30,6 +30,8 @@ NOMINAL_SIGMA_S = 1.0
 #: smallest sigma_S (nT) believed when weighting a-priori rows and scaling their error bars: an
 #: estimate from a nearly exactly determined set can be arbitrarily small
 SIGMA_S_FLOOR = 0.5
+#: standard error (rad, 0.5 deg) beyond which a collimation angle is reported as poorly determined
+POORLY_DETERMINED = np.radians(0.5)
 #: sigma_S (nT) above which a set is screened for blunders that mask each other
 ROBUST_TRIGGER = 2.5
 _SQRT_EPS = 1e-9
@@ -323,6 +325,10 @@ def linear_stage(
     r, J = sub.rows(p0, weights)
     dp, ssr = np.linalg.lstsq(J, r, rcond=None)[:2]
     p = p0 + dp
+    if abs(dp[2]) > 0.02 or abs(dp[3]) > 0.02:  # collimation of degrees: the step is not to be trusted
+        dp[2:4] = 0.0
+        p = p0 + dp
+        ssr = np.empty(0)
     if ssr.size and abs(dp[0]) <= 0.2 and abs(dp[1]) <= 0.2:
         return p, float(ssr[0])  # the linear model's cost
     if np.any(np.abs(dp[:2]) > 0.2) or not np.all(np.isfinite(dp)):
@@ -660,6 +666,14 @@ def solve(
         status, msg = Status.CONVERGED, "converged"
     if st.dof <= 0 and status.ok:
         warnings.append("no redundant readings: sigma_S and error bars cannot be estimated")
+    if status.ok:
+        for j, name in ((2, "delta"), (3, "epsilon")):
+            if st.std[j] > POORLY_DETERMINED:
+                warnings.append(
+                    f"{name} = {np.degrees(p[j]) * 60:.1f}' ± {np.degrees(st.std[j]) * 60:.1f}' is poorly "
+                    "determined by these positions (near the magnetic equator the zeros of S hardly "
+                    f"depend on it); give a-priori {name} from an earlier measurement to fix it"
+                )
     return SolveResult(
         status=status,
         message=msg,

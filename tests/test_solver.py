@@ -253,3 +253,18 @@ def test_convergence_on_random_suite():
         res = solver.solve(_problem(tr, r), expected_b=_expected(tr))
         failures += not res.converged or abs(_errors(res, tr)[1]) > 0.05
     assert failures == 0
+
+
+def test_on_the_dip_equator_epsilon_is_named_poorly_determined_and_d_i_stay_good():
+    """At I = 0 the zeros of S hardly depend on eps: D and I are still well determined, eps is
+    reported as poorly determined rather than as a confident number."""
+    rng = np.random.default_rng(16)
+    tr = Truth(D=-20.0, I=0.0, F=33000.0, delta=2.5 / 60, epsilon=-3.5 / 60, s_offset=6.0)
+    for _ in range(20):
+        r = simulate_readings(tr, "new", rng, noise=0.5)
+        res = solver.solve(_problem(tr, r), expected_b=_expected(tr))
+        assert res.converged
+        err = _errors(res, tr)
+        assert abs(err[0]) * 3600 < 20 and abs(err[1]) * 3600 < 20
+        assert np.degrees(res.std[3]) > 0.5
+        assert any("epsilon" in w and "poorly determined" in w for w in res.warnings)
