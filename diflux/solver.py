@@ -318,23 +318,29 @@ def _small_step(dp: np.ndarray) -> bool:
 
 def linear_stage(
     sub: _Rows, p0: np.ndarray, weights: list[tuple[int, float, float]]
-) -> tuple[np.ndarray, float]:
-    """One linear solve for (dD, dI, delta, eps, s_off) at the first guess; returns the new
-    parameters and their cost.  The guess's direction is kept when the linear step moved it
-    implausibly far (it is a local model only)."""
+) -> tuple[float, np.ndarray, bool]:
+    """One linear solve for (dD, dI, delta, eps, s_off) at the first guess.
+
+    Returns ``(cost, p, trusted)``.  The step is not trusted (and its collimation or direction
+    part not taken) when it proposes degrees of collimation or moves the direction implausibly
+    far: it is a local model only, and its cost then says nothing about the start.
+    """
     r, J = sub.rows(p0, weights)
     dp, ssr = np.linalg.lstsq(J, r, rcond=None)[:2]
-    p = p0 + dp
-    if abs(dp[2]) > 0.02 or abs(dp[3]) > 0.02:  # collimation of degrees: the step is not to be trusted
+    trusted = bool(np.all(np.isfinite(dp)))
+    if not trusted:
+        dp = np.zeros(N_PARAMS)
+    if abs(dp[2]) > 0.02 or abs(dp[3]) > 0.02:
         dp[2:4] = 0.0
-        p = p0 + dp
-        ssr = np.empty(0)
-    if ssr.size and abs(dp[0]) <= 0.2 and abs(dp[1]) <= 0.2:
-        return p, float(ssr[0])  # the linear model's cost
-    if np.any(np.abs(dp[:2]) > 0.2) or not np.all(np.isfinite(dp)):
-        p[:2] = p0[:2]
+        trusted = False
+    if abs(dp[0]) > 0.2 or abs(dp[1]) > 0.2:
+        dp[:2] = 0.0
+        trusted = False
+    p = p0 + dp
+    if trusted and ssr.size:
+        return float(ssr[0]), p, True  # the linear model's cost
     rr = sub.rows(p, weights, jac=False)
-    return p, float(rr @ rr)
+    return float(rr @ rr), p, trusted
 
 
 # --------------------------------------------------------------------------- statistics
@@ -497,19 +503,20 @@ def fit_direction(
         return p, it, conv, warnings, "previous solution"
     sub = problem.subset(idx)
     w = _apriori_weights(problem, NOMINAL_SIGMA_S)
-    lin = sorted((linear_stage(sub, st, w)[::-1] for st in _start_points(problem, idx)), key=lambda x: x[0])
+    lin = sorted((linear_stage(sub, st, w) for st in _start_points(problem, idx)), key=lambda x: x[0])
+    trusted = lin[0][2] and lin[1][2]
     k = len(idx)
     dof = max(k + len(sub.ap) - N_PARAMS, 1)
     gap = (lin[1][0] - lin[0][0]) / max(lin[0][0] / dof, NOMINAL_SIGMA_S**2)
-    if expected_b is not None and gap < 5.0:
+    if expected_b is not None and trusted and gap < 5.0:
         # the senses fit alike already at the linear stage: the expected field decides
-        start = max((st for _, st in lin), key=lambda st: field_unit_vector(st[0], st[1]) @ expected_b)
+        start = max((st for _, st, _ in lin), key=lambda st: field_unit_vector(st[0], st[1]) @ expected_b)
         _, p, conv, it = _fit_with_escape(problem, start, idx)
         warnings.append("the readings do not fix the sense of the field: taken from the expected field")
         return p, it, conv, warnings, "expected field"
     fits = []
     total_it = 0
-    for n_try, (lin_cost, start) in enumerate(lin):
+    for n_try, (lin_cost, start, _) in enumerate(lin):
         if n_try == 1:
             # the other sense: ruled out when the linear stage already preferred the first clearly
             # and the expected field agrees, or by its linear stage alone, or after two
@@ -518,15 +525,17 @@ def fit_direction(
             agrees = (
                 expected_b is not None and field_unit_vector(fits[0][1][0], fits[0][1][1]) @ expected_b > 0
             )
-            if (agrees and gap > 25.0) or lin_cost - fits[0][0] > 100.0 * sigma2 * max(1.0, np.sqrt(dof)):
+            far = lin_cost - fits[0][0] > 100.0 * sigma2 * max(1.0, np.sqrt(dof))
+            if trusted and ((agrees and gap > 25.0) or far):
                 fits.append((lin_cost, start, False))
                 break
-            pb, cb, itb, convb, _ = _fit(problem, start, idx, max_iter=2)
-            total_it += itb
-            if cb - fits[0][0] > 100.0 * sigma2:
-                fits.append((cb, pb, convb))
-                break
-            start = pb
+            if trusted:
+                pb, cb, itb, convb, _ = _fit(problem, start, idx, max_iter=2)
+                total_it += itb
+                if cb - fits[0][0] > 100.0 * sigma2:
+                    fits.append((cb, pb, convb))
+                    break
+                start = pb
         cost, p, conv, it = _fit_with_escape(problem, start, idx)
         total_it += it
         fits.append((cost, p, conv))
