@@ -6,7 +6,8 @@
 2. Endurance: the simulators run in a separate process (``diflux sim``); this process runs only
    the acquisition hub for N minutes at 10 Hz fluxgate, 10 Hz variometer, 1 Hz scalar (and the
    1 Hz Modbus variometer).  Checks no sample lost or duplicated (instrument time steps for the
-   variometers and scalar, host time steps for the fluxgate) and the CPU used by this process.
+   variometers and scalar; for the fluxgate, which has no counter, the received lines against
+   the simulator's send log) and the CPU used by this process.
    Target: no loss, no duplicate, CPU <= 5 % of one core.
 
 Run:  python benchmarks/bench_acquisition.py --seconds 60 --minutes 30
@@ -95,11 +96,12 @@ def endurance(minutes: float) -> dict:
         if "port" in v and isinstance(v["port"], str):
             v["port"] = v["port"].replace("{sim_dir}", str(tmp / "sim"))
         v["buffer"] = 100_000
+    assert minutes * 600 < 19_000, "the simulator keeps the last 20000 fluxgate lines only"
     seconds = minutes * 60.0
+    sent_log = tmp / "fluxgate-sent.txt"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "diflux.cli", "sim", "--config", str(tmp / "sim.yaml"),
-         "--seconds", str(seconds + 15)],
-        env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+        [sys.executable, "-c", SIM_PROCESS, str(tmp / "sim.yaml"), str(tmp / "sim"), str(sent_log)],
+        env=env, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
     )  # fmt: skip
     try:
         t_end = time.monotonic() + 10
@@ -124,8 +126,7 @@ def endurance(minutes: float) -> dict:
         status = hub.status()
         hub.stop()
     finally:
-        proc.terminate()
-        proc.wait(10)
+        proc.communicate(b"stop\n", timeout=30)  # the simulator writes its send log and stops
     report = {"wall": wall, "cpu": cpu, "cpu_percent": 100 * cpu / wall,
               "maxrss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}  # fmt: skip
     for n, samples in out.items():
@@ -138,14 +139,12 @@ def endurance(minutes: float) -> dict:
         d = np.diff(t)
         late = 0
         if n == "fluxgate":
-            # no counter in the protocol: the host stamps of a 10 Hz stream must account for
-            # every 0.1 s of the span; a duplicate is a repeated line at (nearly) the same time
-            values = np.array([s.values["s"] for s in samples])
-            span = round((t[-1] - t[0]) / step) + 1
-            lost = max(0, span - len(t))
-            same = (d < 0.5 * step) & (np.diff(values) == 0)
-            dup = int(np.sum(same)) + max(0, len(t) - span)
-            late = int(np.sum((d < 0.5 * step) & ~same))  # two lines read in one chunk
+            # no counter in the protocol: compare the received line sequence with the lines the
+            # simulator wrote (its send log), so any loss or duplicate shows as a difference
+            received = [f"{s.values['s']:+09.2f}" for s in samples]
+            sent = sent_log.read_text().split()
+            lost, dup = _sequence_diff(sent, received)
+            late = int(np.sum(d < 0.5 * step))  # two lines read in one chunk
         else:
             k = np.round(d / step)
             lost = int(np.sum(k[k > 1] - 1))
@@ -154,6 +153,36 @@ def endurance(minutes: float) -> dict:
                      "duplicated": dup, "rejected": status[n].rejected,
                      "state": status[n].state, "late": late}  # fmt: skip
     return report
+
+
+SIM_PROCESS = """
+import sys
+from diflux.sim.setup import SimulatedSetup
+sim = SimulatedSetup(sys.argv[1], sim_dir=sys.argv[2], modbus_port=None).start()
+sys.stdin.readline()
+sent = [f.decode().strip() for _, _, f in sim.servers["fluxgate"].sent]
+sim.stop()
+open(sys.argv[3], "w").write("\\n".join(sent))
+"""
+
+
+def _sequence_diff(sent: list[str], received: list[str]) -> tuple[int, int]:
+    """(lost, duplicated) lines: received should be one contiguous run of the sent lines."""
+    import difflib
+
+    starts = [i for i, x in enumerate(sent) if x == received[0]]
+    for i in starts:
+        if sent[i : i + len(received)] == received:
+            return 0, 0
+    i = starts[0] if starts else 0
+    sm = difflib.SequenceMatcher(None, sent[i : i + len(received) + 100], received, autojunk=False)
+    lost = dup = 0
+    for op, a0, a1, b0, b1 in sm.get_opcodes():
+        if op in ("delete", "replace"):
+            lost += a1 - a0
+        if op in ("insert", "replace"):
+            dup += b1 - b0
+    return lost, dup
 
 
 def main() -> int:
