@@ -220,9 +220,8 @@ def evaluate(
     vr = v0 = None
     if var is not None:
         vr = interpolate_samples(var.t, var.comp, sess.t, var.max_gap, sess.source, labels=sess.labels)
-        v0 = interpolate_samples(var.t, var.comp, np.array([sess.reference_time]), var.max_gap, sess.source)[
-            0
-        ]
+        t_ref = np.array([sess.reference_time])
+        v0 = interpolate_samples(var.t, var.comp, t_ref, var.max_gap, sess.source)[0]
     scalar = None
     if sess.scalar_t is not None and var is not None:
         scalar = _scalar_variometer(sess, warnings)
