@@ -35,6 +35,8 @@ def parse_time(text: str) -> np.datetime64:
         t = t[:-1]
     elif t.endswith("+00:00"):
         t = t[:-6]
+    if len(t) > 10 and ("+" in t[10:] or "-" in t[10:]):
+        raise ValueError(f"{text!r}: give times in UTC (Z), not with another zone offset")
     try:
         return np.datetime64(t.replace(" ", "T"), "ms")
     except ValueError:
