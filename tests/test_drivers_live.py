@@ -7,6 +7,7 @@ the state with a reason, never returns stale data as fresh, and recovers.
 from __future__ import annotations
 
 import json
+import re
 import time
 
 import numpy as np
@@ -198,4 +199,5 @@ def test_instrument_clock_difference_is_watched():
             assert wait_for(lambda: hub.status()["scalar"].state == "ok", 3.0)
             st = hub.status()["scalar"]
             assert st.clock_difference == pytest.approx(-2.0, abs=0.2)
-            assert "instrument clock +2.0" in st.reason
+            m = re.search(r"instrument clock ([+-][0-9.]+) s off the host clock", st.reason)
+            assert m and float(m.group(1)) == pytest.approx(2.0, abs=0.2), st.reason
