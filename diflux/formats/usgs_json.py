@@ -65,6 +65,33 @@ def _num(value: Any, src: str, where: str, what: str) -> float:
     return x
 
 
+def session_skeleton(
+    code: str,
+    azimuth: float,
+    marks: list[dict],
+    readings: list[dict],
+    pier: float,
+    imported_from: str,
+    src: str,
+    expected_field: tuple[float, float] | None = None,
+) -> dict:
+    """The session mapping the USGS importers share (degrees, sensor sign +1, F pillar correction
+    ``pier`` in nT); the caller adds times, variometer and scalar data."""
+    session: dict = {
+        "format": "diflux-session/1",
+        "station": code,
+        "angle_unit": "deg",
+        "sensor_sign": 1,
+        "mark": {"azimuth": azimuth, "readings": marks},
+        "readings": readings,
+        "pillar_difference": {"f": pier},
+        "meta": {"imported_from": imported_from, "file": src},
+    }
+    if expected_field is not None:
+        session["expected_field"] = {"D": float(expected_field[0]), "I": float(expected_field[1])}
+    return session
+
+
 def read_usgs_json(
     path: str | Path, station: str | None = None, expected_field: tuple[float, float] | None = None
 ) -> list[tuple[dict, list[str]]]:
@@ -196,20 +223,11 @@ def _session(
     for r in readings:
         r.pop("_t", None)
         r.pop("_at_meridian", None)
-    session: dict = {
-        "format": "diflux-session/1",
-        "station": code,
-        "angle_unit": "deg",
-        "sensor_sign": 1,
-        "mark": {"azimuth": azimuth, "readings": marks},
-        "readings": readings,
-        "pillar_difference": {"f": pier_corr},
-        "meta": {"imported_from": "usgs-web-absolutes", "file": src},
-    }
+    session = session_skeleton(
+        code, azimuth, marks, readings, pier_corr, "usgs-web-absolutes", src, expected_field
+    )
     if t0 is not None:
         session["reference_time"] = iso_time(t0)
-    if expected_field is not None:
-        session["expected_field"] = {"D": float(expected_field[0]), "I": float(expected_field[1])}
     absolutes = {e: rd[e] for e in ("D", "H", "Z") if isinstance(rd.get(e), Mapping)}
     if absolutes:
         session["meta"]["usgs_absolutes"] = absolutes

@@ -31,6 +31,7 @@ from diflux.angles import parse_dms
 from diflux.errors import InputError
 from diflux.formats import facecheck
 from diflux.formats.series import iso_time
+from diflux.formats.usgs_json import session_skeleton
 
 __all__ = ["read_xlsm", "CELLS_D", "CELLS_I"]
 
@@ -188,19 +189,10 @@ def _read(wb, src: str, station: str | None, expected_field) -> tuple[dict, list
     pier = 0.0
     if "calculations" in wb.sheetnames:
         pier = _num(wb["calculations"]["I24"].value, src, "calculations!I24", "pier correction") or 0.0
-    session: dict = {
-        "format": "diflux-session/1",
-        "station": code,
-        "angle_unit": "deg",
-        "sensor_sign": 1,
-        "mark": {"azimuth": az, "readings": marks},
-        "readings": readings,
-        "pillar_difference": {"f": pier},
-        "reference_time": readings[0]["time"],
-        "meta": {"imported_from": "usgs-residual-spreadsheet", "file": src},
-    }
-    if expected_field is not None:
-        session["expected_field"] = {"D": float(expected_field[0]), "I": float(expected_field[1])}
+    session = session_skeleton(
+        code, az, marks, readings, pier, "usgs-residual-spreadsheet", src, expected_field
+    )
+    session["reference_time"] = readings[0]["time"]
     if var:
         session["variometer"] = {"orientation": "HEZ", "samples": _unique(var)}
     if not sca:
