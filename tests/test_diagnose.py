@@ -8,18 +8,6 @@ import pytest
 
 from diflux import evaluate
 from diflux.diagnose import diagnose, needs_diagnosis
-from diflux.synth import simulate_session
-
-
-@pytest.fixture(scope="module")
-def clean():
-    """A conventional set (2 x 8 positions) whose inclination block has real circle readings."""
-    s, truth = simulate_session(scheme="conventional", repeat=2, seed=3, variation=3.0)
-    off = s["mark"]["readings"][0]["hz"] - s["mark"]["azimuth"]
-    for r in s["readings"]:
-        if r.pop("meridian", False):
-            r["hz"] = round((truth.D + r["hz"] + off) % 360, 6)
-    return s, truth
 
 
 def _check(session, kind, readings, truth):

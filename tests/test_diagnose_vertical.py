@@ -9,17 +9,6 @@ import pytest
 from diflux import evaluate
 from diflux.cli import main
 from diflux.diagnose import diagnose, diagnosis_lines
-from diflux.synth import simulate_session
-
-
-@pytest.fixture(scope="module")
-def clean():
-    s, truth = simulate_session(scheme="conventional", repeat=2, seed=3, variation=3.0)
-    off = s["mark"]["readings"][0]["hz"] - s["mark"]["azimuth"]
-    for r in s["readings"]:
-        if r.pop("meridian", False):
-            r["hz"] = round((truth.D + r["hz"] + off) % 360, 6)
-    return s, truth
 
 
 def _inclined(s: dict) -> list[int]:
