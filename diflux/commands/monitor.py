@@ -69,7 +69,8 @@ def run(args: argparse.Namespace) -> int:
     status = hub.status()
     silent = [n for n, st in status.items() if st.samples == 0]
     if silent and not args.json:
-        print(f"no data from: {', '.join(silent)}")
+        hint = "" if args.config else " (the bundled set-up reads the simulators: is 'diflux sim' running?)"
+        print(f"no data from: {', '.join(silent)}{hint}")
     return 1 if silent else 0
 
 
