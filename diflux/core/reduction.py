@@ -159,15 +159,28 @@ def field_from_variometer(bv: BaseValues, comp: np.ndarray) -> tuple[np.ndarray,
 def field_magnitude(bv: BaseValues, comp: np.ndarray) -> np.ndarray:
     """|B| (nT) per sample, shape (N,), from variometer ``comp`` (N, 3) and base values ``bv``
     (the third output of :func:`field_from_variometer`, without the angles)."""
-    comp = np.atleast_2d(comp)
+    return magnitude_of_columns(bv, np.atleast_2d(comp).T)
+
+
+def magnitude_of_columns(bv: BaseValues, cols: np.ndarray, e_squared: np.ndarray | None = None) -> np.ndarray:
+    """:func:`field_magnitude` of the variometer given by its components ``cols`` (3, N), for long
+    series (thousands of scalar samples): contiguous rows, arithmetic in place, and for HEZ the
+    squared E component ``e_squared`` (N,), which does not depend on the base values, if known."""
     if bv.orientation == "HEZ":
         hb, _, zb = bv.values
-        a, b = hb + comp[:, 0], comp[:, 1]
+        a = cols[0] + hb
+        b2 = cols[1] * cols[1] if e_squared is None else e_squared
     else:
         xb, yb, zb = bv.values
-        a, b = xb + comp[:, 0], yb + comp[:, 1]
-    c = zb + comp[:, 2]
-    return np.sqrt(a * a + b * b + c * c)
+        a = cols[0] + xb
+        b = cols[1] + yb
+        b2 = b * b
+    c = cols[2] + zb
+    a *= a
+    c *= c
+    a += b2
+    a += c
+    return np.sqrt(a, out=a)
 
 
 def base_value_jacobian(orientation: str, D: float, I: float, F: float, v0: np.ndarray) -> np.ndarray:  # noqa: E741

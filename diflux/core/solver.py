@@ -24,7 +24,6 @@ from diflux.core.leaveout import leave_one_out, leave_two_out
 from diflux.core.model import (
     N_PARAMS,
     PARAM_NAMES,
-    direction_from_vector,
     field_unit_vector,
     model_and_jacobian,
     pointing_vector,
@@ -46,6 +45,9 @@ IMPLAUSIBLE_COLLIMATION = np.radians(1.0)
 #: fraction of the rejection threshold, and then only the best SCREEN_REFITS deletions
 SCREEN_TRIGGER = 0.9
 SCREEN_REFITS = 3
+#: nT: a linear stage fitting the readings within this rms is a start close enough to iterate
+#: from without first converging it (:func:`direction` without ``polish``)
+LINEAR_START_RMS = 20.0
 _SQRT_EPS = 1e-9
 #: relative change of the cost that is rounding, not a worse fit
 COST_ROUNDING = 1e-10
@@ -272,34 +274,42 @@ def first_guess(problem: Problem, idx: np.ndarray, D_north: float = 0.0) -> np.n
     vectors (seed 3.1.4), without its sense.  Meridian readings are pointed relative to magnetic
     north at azimuth ``D_north`` (rad)."""
     P = pointing_vector(problem.phi[idx] + problem.meridian[idx] * D_north, problem.xi[idx])
-    return _principal_axes(P)[1][:, 0]
+    return _principal_axes(P.T @ P)[1][:, 0]
 
 
-def _principal_axes(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Singular values (3,) ascending and the right singular vectors (3, 3) as columns of the
-    vectors ``P`` (k, 3), from the symmetric 3 x 3 eigenproblem of ``P^T P`` (cheaper than an SVD
-    of the tall matrix; the same axes up to sign)."""
-    w, V, info = dsyevd(P.T @ P)
+def _principal_axes(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Singular values (3,) ascending and the right singular vectors (3, 3) as columns of vectors
+    ``P`` (k, 3), from the symmetric 3 x 3 eigenproblem of ``M = P^T P`` (cheaper than an SVD of
+    the tall matrix; the same axes up to sign)."""
+    w, V, info = dsyevd(M)
     if info != 0:
-        w, V = np.linalg.eigh(P.T @ P)
+        w, V = np.linalg.eigh(M)
     return np.sqrt(np.maximum(w, 0.0)), V
 
 
+def _rotated_about_z(M: np.ndarray, angle: float) -> np.ndarray:
+    """``R M R^T`` for the 3 x 3 matrix ``M`` and the rotation ``R`` by ``angle`` (rad) about z: the
+    scatter matrix of pointing vectors whose azimuths all grow by ``angle``."""
+    c, s = math.cos(angle), math.sin(angle)
+    R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return R @ M @ R.T
+
+
 def _params_from_vector(b: np.ndarray, n_params: int = N_PARAMS) -> np.ndarray:
-    D, I = direction_from_vector(b)  # noqa: E741
+    x, y, z = b.tolist()
+    D, I = math.atan2(y, x), math.atan2(z, math.hypot(x, y))  # noqa: E741
     return np.array([D, I, 0.0, 0.0, 0.0, 1.0][:n_params])
 
 
 def normalise(p: np.ndarray) -> np.ndarray:
     """Same field vector with I in [-90, 90] deg and D in (-180, 180] deg (rad)."""
     p = np.array(p, dtype=float)
-    I = (p[1] + np.pi) % (2 * np.pi) - np.pi  # noqa: E741
-    D = p[0]
-    if I > np.pi / 2:
-        I, D = np.pi - I, D + np.pi  # noqa: E741
-    elif I < -np.pi / 2:
-        I, D = -np.pi - I, D + np.pi  # noqa: E741
-    p[0] = -((-D + np.pi) % (2 * np.pi) - np.pi)
+    D, I = float(p[0]), (float(p[1]) + math.pi) % (2 * math.pi) - math.pi  # noqa: E741
+    if I > math.pi / 2:
+        I, D = math.pi - I, D + math.pi  # noqa: E741
+    elif I < -math.pi / 2:
+        I, D = -math.pi - I, D + math.pi  # noqa: E741
+    p[0] = -((-D + math.pi) % (2 * math.pi) - math.pi)
     p[1] = I
     return p
 
@@ -462,43 +472,55 @@ class _Stats:
 
 
 def _statistics(J: np.ndarray, r: np.ndarray, k: int, sigma_floor: float = 0.0) -> _Stats:
-    """Covariance sigma^2 (J^T J)^-1 via SVD of the weighted Jacobian ``J`` (k + a, 5) and the
-    stacked residuals ``r``; ``k`` readings come first.  The covariance uses at least
-    ``sigma_floor`` (nT) for sigma; the reported sigma_S is the estimate itself."""
-    scale = np.sqrt(np.einsum("ij,ij->j", J, J))
+    """Covariance sigma^2 (J^T J)^-1 of the weighted Jacobian ``J`` (k + a, 5) and the stacked
+    residuals ``r``; ``k`` readings come first.  The covariance uses at least ``sigma_floor`` (nT)
+    for sigma; the reported sigma_S is the estimate itself.
+
+    A well-conditioned ``J`` (column-scaled singular values within a factor 1e3, the usual DI set)
+    takes the symmetric 5 x 5 eigenproblem of the scaled normal matrix (LAPACK ``syevd``, a few
+    microseconds, accurate to about 1e-10 relative there) and the leverages
+    ``diag(J (J^T J)^-1 J^T)``; any other the SVD, which alone resolves a rank deficiency."""
+    A0 = J.T @ J
+    scale = np.sqrt(A0.diagonal())
+    if J.shape[0] > J.shape[1] and scale.all():
+        w, V, info = dsyevd(A0 / (scale[:, None] * scale))
+        if info == 0 and w[0] > 1e-6 * w[-1] > 0.0:
+            Vs = V / scale[:, None]
+            cov_unit = (Vs / w) @ Vs.T
+            Jk = J[:k]
+            lev = np.add.reduce((Jk @ cov_unit) * Jk, axis=1)
+            return _finish_statistics(J, r, cov_unit, lev, True, [], sigma_floor)
     scale[scale == 0] = 1.0
-    U, sv, Vt = _scaled_svd(J / scale)
+    U, sv, Vt = np.linalg.svd(J / scale, full_matrices=False)
     rank_ok = bool(sv[-1] > 1e-9 * sv[0])
     null = []
     if not rank_ok:
         vnull = Vt[-1]
         null = [PARAM_NAMES[j] for j in np.argsort(-np.abs(vnull)) if abs(vnull[j]) > 0.3]
-    n_p = J.shape[1]
-    dof = J.shape[0] - n_p
-    ssr = float(r @ r)
-    sigma = float(np.sqrt(ssr / dof)) if dof > 0 else float("nan")
     inv_sv = np.where(sv > 1e-12 * sv[0], 1.0 / sv, 0.0)
     V = Vt.T / scale[:, None]
     cov_unit = (V * inv_sv**2) @ V.T
-    cov = max(sigma, sigma_floor) ** 2 * cov_unit if dof > 0 else np.full((n_p, n_p), np.nan)
     lev = np.einsum("ij,ij->i", U[:k], U[:k])
-    std = np.sqrt(np.abs(np.diag(cov)))
+    return _finish_statistics(J, r, cov_unit, lev, rank_ok, null, sigma_floor)
+
+
+def _finish_statistics(
+    J: np.ndarray,
+    r: np.ndarray,
+    cov_unit: np.ndarray,
+    lev: np.ndarray,
+    rank_ok: bool,
+    null: list[str],
+    sigma_floor: float = 0.0,
+) -> _Stats:
+    """The statistics from the unit covariance ``cov_unit`` (n, n) and the leverages ``lev`` (k,)."""
+    n_p = J.shape[1]
+    dof = J.shape[0] - n_p
+    ssr = float(r @ r)
+    sigma = math.sqrt(ssr / dof) if dof > 0 else math.nan
+    cov = max(sigma, sigma_floor) ** 2 * cov_unit if dof > 0 else np.full((n_p, n_p), np.nan)
+    std = np.sqrt(np.abs(cov.diagonal()))
     return _Stats(sigma, dof, cov, std, lev, rank_ok, null, J, cov_unit, ssr)
-
-
-def _scaled_svd(Js: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Thin SVD ``(U, sv, Vt)`` of the column-scaled Jacobian ``Js`` (m, n), singular values
-    descending.  A well-conditioned ``Js`` (singular values within a factor 1e3, the usual DI set)
-    takes the symmetric n x n eigenproblem of ``Js^T Js`` (LAPACK ``syevd``: a few microseconds,
-    accurate to about 1e-10 relative there); any other the SVD itself, which alone resolves a
-    rank deficiency."""
-    if Js.shape[0] > Js.shape[1]:
-        w, V, info = dsyevd(Js.T @ Js)
-        if info == 0 and w[0] > 1e-6 * w[-1] > 0.0:
-            sv = np.sqrt(w[::-1])
-            V = V[:, ::-1]
-            return (Js @ V) / sv, sv, V.T
-    return np.linalg.svd(Js, full_matrices=False)
 
 
 def studentized(r: np.ndarray, lev: np.ndarray, ssr: float, dof: int) -> np.ndarray:
@@ -506,11 +528,14 @@ def studentized(r: np.ndarray, lev: np.ndarray, ssr: float, dof: int) -> np.ndar
     if dof < 2:
         return np.full(r.shape, np.nan)
     one_h = 1.0 - lev
-    with np.errstate(invalid="ignore", divide="ignore"):
-        s2_loo = (ssr - r**2 / one_h) / (dof - 1)
-        t = r / np.sqrt(s2_loo * one_h)
-    # a reading with leverage ~1 (it alone fixes a parameter) has no leave-one-out residual
-    undefined = (one_h < 1e-8) | ~(s2_loo > 1e-12 * max(ssr, 1e-300))
+    tiny = 1e-12 * max(ssr, 1e-300)
+    # a reading with leverage ~1 (it alone fixes a parameter) has no leave-one-out residual; the
+    # floors only keep the arithmetic quiet where the result is then NaN
+    undefined = one_h < 1e-8
+    one_h_safe = np.maximum(one_h, 1e-8)
+    s2_loo = (ssr - r**2 / one_h_safe) / (dof - 1)
+    undefined |= ~(s2_loo > tiny)
+    t = r / np.sqrt(np.maximum(s2_loo, tiny) * one_h_safe)
     return np.where(undefined, np.nan, t)
 
 
@@ -599,22 +624,25 @@ def _start_points(problem: Problem, idx: np.ndarray) -> list[np.ndarray]:
 
     Without meridian readings: both senses of the plane normal.  With them, magnetic north is
     first estimated from the other readings (plane normal, or perpendicular to a single line of
-    E/W readings), and each of its two senses gives a plane fit oriented to it.
+    E/W readings), and each of its two senses gives a plane fit oriented to it.  The pointing
+    vectors are computed once: turning magnetic north turns the meridian readings' scatter matrix.
     """
     mer = problem.meridian[idx]
+    P = pointing_vector(problem.phi[idx], problem.xi[idx])
     if not mer.any():
-        n = first_guess(problem, idx)
+        n = _principal_axes(P.T @ P)[1][:, 0]
         return [_params_from_vector(n, problem.n_params), _params_from_vector(-n, problem.n_params)]
-    other = idx[~mer]
-    sv, V = _principal_axes(pointing_vector(problem.phi[other], problem.xi[other]))
-    if len(other) >= 3 and sv[1] > 0.1 * sv[2]:
+    Po, Pm = P[~mer], P[mer]
+    M_other, M_mer = Po.T @ Po, Pm.T @ Pm
+    sv, V = _principal_axes(M_other)
+    if len(Po) >= 3 and sv[1] > 0.1 * sv[2]:
         D_n = math.atan2(V[1, 0], V[0, 0])
     else:
         D_n = math.atan2(V[1, 2], V[0, 2]) + math.pi / 2
     starts = []
-    for D in (D_n, D_n + np.pi):
-        n = first_guess(problem, idx, D)
-        if n[0] * np.cos(D) + n[1] * np.sin(D) < 0:
+    for D in (D_n, D_n + math.pi):
+        n = _principal_axes(M_other + _rotated_about_z(M_mer, D))[1][:, 0]
+        if n[0] * math.cos(D) + n[1] * math.sin(D) < 0:
             n = -n
         starts.append(_params_from_vector(n, problem.n_params))
     return starts
@@ -649,14 +677,20 @@ class Direction:
     sense_from: str
 
 
-def direction(problem: Problem, used: np.ndarray, expected_b: np.ndarray | None = None) -> Direction | None:
+def direction(
+    problem: Problem, used: np.ndarray, expected_b: np.ndarray | None = None, *, polish: bool = True
+) -> Direction | None:
     """The fit of :func:`solve` without statistics or outlier tests (the start of an iteration
     that is solved in full at its end), or None when the readings cannot be solved (too few,
-    degenerate positions: :func:`solve` says why)."""
+    degenerate positions: :func:`solve` says why).
+
+    Without ``polish`` a linear stage that decides the sense clearly, agrees with the expected
+    field and fits the readings (rms within ``LINEAR_START_RMS``) is returned as it is, not
+    iterated to convergence: for an iteration that refits from it anyway (the reduction)."""
     idx = np.flatnonzero(used)
     if _unsolvable(problem, idx, np.array(used, dtype=bool), []) is not None:
         return None
-    return fit_direction(problem, idx, expected_b)
+    return fit_direction(problem, idx, expected_b, polish=polish)
 
 
 def fit_direction(
@@ -664,15 +698,22 @@ def fit_direction(
     idx: np.ndarray,
     expected_b: np.ndarray | None = None,
     p0: np.ndarray | None = None,
+    *,
+    polish: bool = True,
+    p0_converged: bool = False,
 ) -> Direction:
     """Solve for the parameters on readings ``idx``, deciding the field's sense.
 
-    With ``p0`` (a previous solution) only that start is used.  Otherwise both senses of the
-    plane fit are solved; the data decide when their costs differ by more than 25 sigma^2, else the
-    expected field decides.
+    With ``p0`` (a previous solution) only that start is used, and with ``p0_converged`` (it is
+    converged on these readings, e.g. the reduction's last step was below 1e-10 rad) taken as it
+    is when there are no a-priori rows.  Otherwise both senses of the plane fit are solved; the
+    data decide when their costs differ by more than 25 sigma^2, else the expected field decides.
+    ``polish``: see :func:`direction`.
     """
     warnings: list[str] = []
     if p0 is not None:
+        if p0_converged and not problem.apriori.rows():
+            return Direction(np.array(p0, dtype=float), 0, True, (), "previous solution")
         f = _fit(problem, p0, idx)
         return Direction(f.p, f.iterations, f.converged, (), "previous solution")
     sub = problem.subset(idx)
@@ -682,6 +723,10 @@ def fit_direction(
     k = len(idx)
     dof = max(k + len(sub.ap) - problem.n_params, 1)
     gap = (lin[1].cost - lin[0].cost) / max(lin[0].cost / dof, NOMINAL_SIGMA_S**2)
+    if not polish and trusted and gap > 25.0 and lin[0].cost <= dof * LINEAR_START_RMS**2:
+        pa = lin[0].p
+        if expected_b is not None and field_unit_vector(pa[0], pa[1]) @ expected_b > 0:
+            return Direction(pa, 1, True, (), "data")
     if expected_b is not None and trusted and gap < 5.0:
         # the senses fit alike already at the linear stage: the expected field decides
         start = max((x.p for x in lin), key=lambda st: field_unit_vector(st[0], st[1]) @ expected_b)
@@ -749,6 +794,7 @@ def solve(
     alpha: float = 0.01,
     min_outlier: float = 0.5,
     p0: np.ndarray | None = None,
+    p0_converged: bool = False,
 ) -> SolveResult:
     """Solve the DI problem; optionally reject outliers one at a time.
 
@@ -756,7 +802,8 @@ def solve(
     rejected while the largest externally studentised residual exceeds the Bonferroni threshold
     and its residual exceeds ``min_outlier`` nT, never going below 5 used rows (a-priori rows
     count).  ``expected_b`` (3,) unit vector of the expected field decides the field's sense when
-    the data cannot; ``p0`` (a previous solution) skips the sense decision.
+    the data cannot; ``p0`` (a previous solution) skips the sense decision, and
+    ``p0_converged`` says it is converged on these readings already (no refit).
     """
     n = problem.n
     used = np.ones(n, bool) if used is None else np.array(used, dtype=bool)
@@ -765,7 +812,7 @@ def solve(
     unsolvable = _unsolvable(problem, idx, used, reasons)
     if unsolvable is not None:
         return unsolvable
-    fitted = fit_direction(problem, idx, expected_b, p0)
+    fitted = fit_direction(problem, idx, expected_b, p0, p0_converged=p0_converged)
     p, it, conv, warnings, sense = (
         fitted.p,
         fitted.iterations,

@@ -201,6 +201,7 @@ class Reduced:
     field: FieldAtReadings
     problem: Problem
     iterations: int
+    converged: bool
 
 
 def _reduced(prep: Prepared, series: SeriesAtReadings, p: np.ndarray, F0: float, used: np.ndarray) -> Reduced:
@@ -210,6 +211,7 @@ def _reduced(prep: Prepared, series: SeriesAtReadings, p: np.ndarray, F0: float,
     its = 0
     step_before = math.inf
     base = None
+    converged = False
     for _ in range(REDUCTION_ROUNDS):
         bv = base_values(series.orientation, p[0], p[1], F0, series.v0)
         fld = field_at_readings(prep.session, series, bv=bv, D=p[0], I=p[1])
@@ -225,9 +227,10 @@ def _reduced(prep: Prepared, series: SeriesAtReadings, p: np.ndarray, F0: float,
         # the last step, c the ratio of the last two steps
         c = min(step / step_before, 0.5) if math.isfinite(step_before) else 1.0
         if step < 1e-10 or (c < 1.0 and step * c / (1.0 - c) < 1e-10):
+            converged = True
             break
         step_before = step
-    return Reduced(p, fld, problem, its)
+    return Reduced(p, fld, problem, its, converged)
 
 
 def _solve_reduced(prep: Prepared, series: SeriesAtReadings, first: Direction, F0: float) -> Solved:
@@ -238,7 +241,15 @@ def _solve_reduced(prep: Prepared, series: SeriesAtReadings, first: Direction, F
     o = prep.options
     red = _reduced(prep, series, normalise(first.p), F0, prep.used)
     its = red.iterations
-    res = solve(red.problem, prep.used, prep.expected_b, p0=red.p, reject_outliers=not o.keep_all, **o.test)
+    res = solve(
+        red.problem,
+        prep.used,
+        prep.expected_b,
+        p0=red.p,
+        p0_converged=red.converged,
+        reject_outliers=not o.keep_all,
+        **o.test,
+    )
     if res.ok and not np.array_equal(res.used, prep.used):
         # readings rejected: reduce with the base values of the clean set and judge again there
         red = _reduced(prep, series, res.p, red.field.F0, res.used)
@@ -277,7 +288,7 @@ def solve_set(prep: Prepared, series: SeriesAtReadings) -> Solved:
         return Solved(
             solve(problem, prep.used, prep.expected_b, reject_outliers=reject, **o.test), problem, fld, None
         )
-    first = direction(problem, prep.used, prep.expected_b)
+    first = direction(problem, prep.used, prep.expected_b, polish=False)
     if first is None or not first.converged:  # the full solve says why there is no solution
         res = solve(problem, prep.used, prep.expected_b, reject_outliers=False, **o.test)
         if not res.ok:

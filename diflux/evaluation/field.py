@@ -18,8 +18,8 @@ import numpy as np
 from diflux.core.reduction import (
     BaseValues,
     field_from_variometer,
-    field_magnitude,
     interpolate_samples,
+    magnitude_of_columns,
     median_gap_limit,
 )
 from diflux.io.session import Session
@@ -49,6 +49,17 @@ class SeriesAtReadings:
         if self.scalar_comp is not None:
             parts.append(self.scalar_comp)
         return np.concatenate(parts)
+
+    @functools.cached_property
+    def columns(self) -> np.ndarray:
+        """:attr:`stacked` as its three component rows (3, M), contiguous."""
+        return np.ascontiguousarray(self.stacked.T)
+
+    @functools.cached_property
+    def second_squared(self) -> np.ndarray:
+        """The square of the second component (nT^2) of :attr:`columns`, shape (M,): for HEZ the
+        E component, whose square the magnitude needs whatever the base values."""
+        return self.columns[1] * self.columns[1]
 
 
 @dataclass(frozen=True)
@@ -115,13 +126,13 @@ def _sample_series(sess: Session) -> SeriesAtReadings:
     return SeriesAtReadings(var.orientation, vr, v0, sess.scalar_f[inside], comp[n + 1 :], warnings)
 
 
-def _magnitude_change(orientation: str, comp: np.ndarray, D: float, I: float) -> np.ndarray:  # noqa: E741
-    """The change of |B| (nT) from the variometer ``comp`` (M, 3) before base values are known (the
+def _magnitude_change(orientation: str, cols: np.ndarray, D: float, I: float) -> np.ndarray:  # noqa: E741
+    """The change of |B| (nT) from the variometer ``cols`` (3, M) before base values are known (the
     first solve): first order along the field direction (D, I rad)."""
     if orientation == "HEZ":
-        return math.cos(I) * comp[:, 0] + math.sin(I) * comp[:, 2]
-    horizontal = comp[:, 0] * math.cos(D) + comp[:, 1] * math.sin(D)
-    return math.cos(I) * horizontal + math.sin(I) * comp[:, 2]
+        return math.cos(I) * cols[0] + math.sin(I) * cols[2]
+    horizontal = cols[0] * math.cos(D) + cols[1] * math.sin(D)
+    return math.cos(I) * horizontal + math.sin(I) * cols[2]
 
 
 def field_at_readings(
@@ -142,7 +153,8 @@ def field_at_readings(
         return _field(sess, series, None, D, I)
     # the exact magnitude at the readings, the reference time and the (many) scalar samples, the
     # exact direction at the readings and the reference time only
-    fld = _field(sess, series, field_magnitude(bv, series.stacked), D, I)
+    e2 = series.second_squared if bv.orientation == "HEZ" else None
+    fld = _field(sess, series, magnitude_of_columns(bv, series.columns, e2), D, I)
     n = series.vr.shape[0]
     D_r, I_r, _ = field_from_variometer(bv, series.stacked[: n + 1])
     return FieldAtReadings(fld.F, fld.F0, fld.F0_std, D_r[:n] - D_r[n], I_r[:n] - I_r[n], fld.warnings)
@@ -166,7 +178,7 @@ def _field(
     n = series.vr.shape[0]
     # one magnitude for the readings, the reference time and the scalar samples together
     if magnitude is None:
-        m_all = _magnitude_change(series.orientation, series.stacked, D, I)
+        m_all = _magnitude_change(series.orientation, series.columns, D, I)
     else:
         m_all = magnitude
     m_read, m_ref = m_all[:n], float(m_all[n])
