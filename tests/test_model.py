@@ -3,6 +3,7 @@
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from vector_model import fluxgate_reading_vector
 
 from diflux.core import model
 
@@ -23,7 +24,7 @@ small = st.floats(-0.01, 0.01, allow_nan=False)
 )
 def test_scalar_form_equals_vector_form(D, I, phi, xi, delta, eps, off, c):
     a = model.fluxgate_reading(D, I, 50000.0, phi, xi, delta, eps, off, c)
-    b = model.fluxgate_reading_vector(D, I, 50000.0, phi, xi, delta, eps, off, c)
+    b = fluxgate_reading_vector(D, I, 50000.0, phi, xi, delta, eps, off, c)
     assert abs(a - b) < 1e-6
 
 

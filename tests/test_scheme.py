@@ -6,9 +6,10 @@ import math
 
 import numpy as np
 import pytest
+from vector_model import fluxgate_reading_vector
 
 from diflux.core.geometry import hz_from_phi, phi_from_hz
-from diflux.core.model import fluxgate_reading, fluxgate_reading_vector, pointing_vector
+from diflux.core.model import fluxgate_reading, pointing_vector
 from diflux.errors import InputError
 from diflux.guidance.scheme import (
     DIRECTIONS,

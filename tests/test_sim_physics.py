@@ -9,8 +9,7 @@ import pytest
 from diflux.sim.field import FieldModel, igrf_main_field, main_field_from_dif
 from diflux.sim.instruments import VariometerPhysics
 from diflux.sim.theodolite import InstrumentErrors, SimulatedFluxgate, VirtualTheodolite
-
-from diflux.core.model import fluxgate_reading_vector
+from vector_model import fluxgate_reading_vector
 
 T0 = 1_790_000_000.0
 

@@ -89,25 +89,6 @@ def fluxgate_reading(
     return c * np.asarray(F, dtype=float) * unit_response(D, I, delta, eps, phi, xi) + s_off
 
 
-def fluxgate_reading_vector(
-    D: ArrayLike,
-    I: ArrayLike,  # noqa: E741
-    F: ArrayLike,
-    phi: ArrayLike,
-    xi: ArrayLike,
-    delta: float = 0.0,
-    eps: float = 0.0,
-    s_off: float = 0.0,
-    c: float = 1.0,
-) -> Array:
-    """Vector form of the model, S = c F b . (P(phi, xi+eps) + delta u) + s_off (a test oracle)."""
-    b = field_unit_vector(D, I)
-    phi = np.asarray(phi, dtype=float)
-    P = pointing_vector(phi, np.asarray(xi, dtype=float) + eps)
-    u = np.stack([-np.sin(phi), np.cos(phi), np.zeros_like(phi)], axis=-1)
-    return c * np.asarray(F, dtype=float) * np.sum(b * (P + delta * u), axis=-1) + s_off
-
-
 def model_and_jacobian(
     p: ArrayLike,
     phi: Array,
@@ -117,6 +98,7 @@ def model_and_jacobian(
     dI: Array,
     *,
     jac: bool = True,
+    d0_weight: Array | None = None,
 ) -> tuple[Array, Array | None]:
     """Model S (nT), shape (N,), and its analytic Jacobian dS/dp (N, 5) or None without ``jac``.
 
@@ -125,8 +107,10 @@ def model_and_jacobian(
     multiplies the field term (S = k c F (...) + s_off; its Jacobian column is (S - s_off) / k).
     Every reading sees the field ``(D0 + dD_i, I0 + dI_i)`` with ``cF_i = c F_i`` (nT); ``phi``,
     ``xi``, ``dD``, ``dI`` are float arrays (rad) of one shape (N,).  Units of J: nT/rad for the
-    angle columns, 1 for ``s_off`` and nT for the scale.  One sine and one cosine of a stacked
-    (3, N) array; the Jacobian is filled by rows and returned transposed (a view).
+    angle columns, 1 for ``s_off`` and nT for the scale.  ``d0_weight`` (N,) multiplies the D0
+    column (0 for readings whose azimuth moves with D0, as the meridian readings' does).  One sine
+    and one cosine of a stacked (3, N) array; the Jacobian is filled by rows and returned
+    transposed (a view).
     """
     D0, I0, delta, eps, s_off = p[:N_PARAMS]
     scaled = len(p) > N_PARAMS  # a sixth parameter: the fluxgate's scale factor (1 = nominal)
@@ -146,6 +130,8 @@ def model_and_jacobian(
     cFcIcx = cFcI * cx
     Jt = np.empty((len(p), phi.shape[0]))
     np.multiply(cFcI, delta * cd - sx * sd, out=Jt[0])
+    if d0_weight is not None:
+        Jt[0] *= d0_weight
     np.add(cFcIcx, cFsI * a, out=Jt[1])  # dS/dI0 = -cF (cos I cos xe + sin I a)
     np.negative(Jt[1], out=Jt[1])
     np.multiply(cFcI, sd, out=Jt[2])

@@ -121,6 +121,7 @@ class Problem:
         m = np.zeros(n, bool) if self.meridian is None else np.asarray(self.meridian, dtype=bool)
         self.meridian = m
         self._mer = m.astype(float)
+        self._has_mer = bool(m.any())
         self._cF = self.c * self.F
 
     @property
@@ -174,7 +175,7 @@ def _per_reading(x: np.ndarray | float, n: int) -> np.ndarray:
 class _Rows:
     """Readings of one solve, gathered once; the model and Jacobian come from ``model.py``."""
 
-    __slots__ = ("phi", "xi", "s", "cF", "dD", "dI", "mer", "has_mer", "k", "ap")
+    __slots__ = ("phi", "xi", "s", "cF", "dD", "dI", "mer", "d0_weight", "k", "ap")
 
     def __init__(self, pr: Problem, idx: np.ndarray | slice):
         self.phi = pr.phi[idx]
@@ -184,25 +185,29 @@ class _Rows:
         self.dD = pr.dD[idx]
         self.dI = pr.dI[idx]
         self.mer = pr._mer[idx]
-        self.has_mer = bool(self.mer.any())
+        # meridian readings point relative to magnetic north: D0 cancels in them
+        self.d0_weight = 1.0 - self.mer if pr._has_mer else None
         self.k = len(self.phi)
         self.ap = pr.apriori.rows()
 
     def model(self, p: np.ndarray, jac: bool = False):
         """Model S (k,) at ``p``, and with ``jac`` also the Jacobian (k, 5)."""
         phi = self.phi
-        if self.has_mer:  # meridian readings point relative to magnetic north: D0 cancels
+        if self.d0_weight is not None:
             phi = phi + self.mer * meridian_azimuth(p[0], p[1])
-        m, J = model_and_jacobian(p, phi, self.xi, self.cF, self.dD, self.dI, jac=jac)
-        if not jac:
-            return m
-        if self.has_mer:
-            J[:, 0] *= 1.0 - self.mer
-        return m, J
+        m, J = model_and_jacobian(
+            p, phi, self.xi, self.cF, self.dD, self.dI, jac=jac, d0_weight=self.d0_weight
+        )
+        return (m, J) if jac else m
 
     def rows(self, p: np.ndarray, weights: list[tuple[int, float, float]], jac: bool = True):
         """Stacked residuals (k + a,) observed minus model incl. weighted a-priori rows, and the
         Jacobian of the model rows (k + a, 5) when ``jac``."""
+        if not weights:
+            if jac:
+                m, J = self.model(p, True)
+                return self.s - m, J
+            return self.s - self.model(p, False)
         if jac:
             m, J = self.model(p, True)
         else:
@@ -1126,14 +1131,15 @@ def _evaluate(problem: Problem, p: np.ndarray, idx: np.ndarray) -> _Evaluated:
     # a-priori weights from the data's own sigma_S
     m_all, J_all = _Rows(problem, slice(None)).model(p, jac=True)
     r_all = problem.s - m_all
-    r_used = r_all[idx]
+    every = k == problem.n  # every reading used: no gathering
+    r_used = r_all if every else r_all[idx]
     sig = problem.apriori.sigma_s or NOMINAL_SIGMA_S
     if n_ap and problem.apriori.sigma_s is None:
         dof0 = k + n_ap - problem.n_params
         if dof0 > 0:
             sig = max(float(np.sqrt(r_used @ r_used / dof0)), SIGMA_S_FLOOR)
     w = _apriori_weights(problem, sig)
-    rr, JJ = r_used, J_all[idx]
+    rr, JJ = r_used, (J_all if every else J_all[idx])
     if w:
         ra, Ja = apriori_rows(p, w)
         rr, JJ = np.concatenate([rr, ra]), np.vstack([JJ, Ja])

@@ -44,7 +44,7 @@ from diflux.evaluation.results import (
     EvaluationResult,
     ExpectedField,
     InstrumentParameters,
-    ReadingRow,
+    ReadingColumns,
 )
 from diflux.io.session import Session, load_session
 
@@ -170,6 +170,7 @@ def prepare(
         offset = 0.0
         if (~sess.meridian).any():
             warnings.append("no azimuth mark: the horizontal circle is taken as geographic azimuth")
+    used = ~sess.superseded
     ap = sess.apriori
     apriori = Apriori(
         delta=ap["delta"] * RAD if "delta" in ap else None,
@@ -184,8 +185,8 @@ def prepare(
         phi=np.where(sess.meridian, sess.hz, sess.hz + offset) * RAD,
         xi=sess.v * RAD,
         apriori=apriori,
-        used=~sess.superseded,
-        estimate_scale=_estimate_scale(options.fluxgate_scale, sess.s[~sess.superseded]),
+        used=used,
+        estimate_scale=_estimate_scale(options.fluxgate_scale, sess.s[used]),
         expected=ExpectedField(exp[0], exp[1], src) if exp is not None else None,
         expected_b=exp_b,
         warnings=tuple(warnings),
@@ -220,7 +221,7 @@ def _reduced(prep: Prepared, series: SeriesAtReadings, p: np.ndarray, F0: float,
         prev, F0 = p, fld.F0
         p = gauss_newton_step(problem, p, used)
         its += 1
-        step = float(np.max(np.abs(p[:2] - prev[:2])))
+        step = max(abs(float(p[0] - prev[0])), abs(float(p[1] - prev[1])))
         if not math.isfinite(step):
             break
         # a contracting iteration: the distance to the fixed point is about c / (1 - c) times
@@ -410,12 +411,8 @@ def build_result(
     reasons = [
         "superseded by a redo" if sup else why for why, sup in zip(res.reasons, sess.superseded, strict=True)
     ]
-    columns = (sess.t, azimuth, res.residuals, res.studentized, res.used)
-    rows = tuple(
-        ReadingRow(i, label, t, az, r, st, u, why)
-        for i, (label, t, az, r, st, u, why) in enumerate(
-            zip(sess.labels, *(np.asarray(c).tolist() for c in columns), reasons, strict=True)
-        )
+    columns = ReadingColumns(
+        tuple(sess.labels), sess.t, azimuth, res.residuals, res.studentized, res.used, tuple(reasons)
     )
     constant = series.vr is None and len(np.unique(np.round(sess.t))) > 1
     warnings = (
@@ -431,7 +428,7 @@ def build_result(
         solve=replace(res, reasons=reasons),
         absolute=absolute,
         instrument=instrument,
-        readings=rows,
+        columns=columns,
         warnings=tuple(dict.fromkeys(warnings)),
         baseline=checked.baseline,
         conventional=checked.conventional,

@@ -8,6 +8,7 @@ Degrees and nT throughout (the solver's radians stay inside :class:`SolveResult`
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -122,6 +123,31 @@ class ReadingRow:
 
 
 @dataclass(frozen=True)
+class ReadingColumns:
+    """The per-reading results as columns of shape (N,): labels, times (s since epoch, UTC),
+    geographic azimuths (deg, NaN when unknown), residuals (nT), externally studentised
+    residuals, whether used and else why not.  :meth:`rows` gives one :class:`ReadingRow` each."""
+
+    labels: tuple[str, ...]
+    time: np.ndarray
+    azimuth: np.ndarray
+    residual: np.ndarray
+    studentized: np.ndarray
+    used: np.ndarray
+    reason: tuple[str, ...]
+
+    def rows(self) -> tuple[ReadingRow, ...]:
+        """One row per reading, in order."""
+        cols = (self.time, self.azimuth, self.residual, self.studentized, self.used)
+        return tuple(
+            ReadingRow(i, label, t, az, r, st, u, why)
+            for i, (label, t, az, r, st, u, why) in enumerate(
+                zip(self.labels, *(np.asarray(c).tolist() for c in cols), self.reason, strict=True)
+            )
+        )
+
+
+@dataclass(frozen=True)
 class ExpectedField:
     """The expected field direction (deg) and where it came from (session, IGRF, explicit)."""
 
@@ -138,7 +164,7 @@ class EvaluationResult:
     solve: SolveResult
     absolute: AbsoluteValues
     instrument: InstrumentParameters
-    readings: tuple[ReadingRow, ...]
+    columns: ReadingColumns
     warnings: tuple[str, ...]
     baseline: BaseValueResult | None = None
     conventional: Conventional | None = None
@@ -188,10 +214,15 @@ class EvaluationResult:
     def sigma_s(self) -> float:
         return self.instrument.sigma_s
 
+    @functools.cached_property
+    def readings(self) -> tuple[ReadingRow, ...]:
+        """One :class:`ReadingRow` per reading (built from :attr:`columns` when first read)."""
+        return self.columns.rows()
+
     @property
     def azimuth(self) -> np.ndarray:
         """(N,) deg, geographic azimuth of each reading (NaN where unknown)."""
-        return np.array([row.azimuth for row in self.readings], dtype=float)
+        return np.array(self.columns.azimuth, dtype=float)
 
     @property
     def expected(self) -> tuple[float, float] | None:
