@@ -29,7 +29,6 @@ def magpy_to_session(
     station: str | dict | None = None,
     expected_field: Expected = None,
     margin_s: float = 60.0,
-    sensor_sign: int = 1,
 ) -> tuple[dict, list[str]]:
     """A MagPy DI file as ``(session, warnings)``; see :func:`diflux.io.magpy_di.magpy_set`
     (``margin_s`` in seconds) and :func:`settle_mark_faces`."""
@@ -40,7 +39,6 @@ def magpy_to_session(
         station=station,
         expected_field=expected_field,
         margin_s=margin_s,
-        sensor_sign=sensor_sign,
     )
     return settle_mark_faces(parsed)
 

@@ -424,7 +424,6 @@ def magpy_set(
     station: str | dict | None = None,
     expected_field: tuple[float, float] | None = None,
     margin_s: float = 60.0,
-    sensor_sign: int = 1,
 ) -> LegacySet:
     """Convert a MagPy DI file to a diflux session mapping, the mark faces still to be settled
     (``diflux.evaluation.legacy.magpy_to_session`` does both and returns ``(session, warnings)``).
@@ -445,7 +444,7 @@ def magpy_set(
         "format": SESSION_FORMAT,
         "station": _station(di, variometer, station, warnings),
         "angle_unit": unit,
-        "sensor_sign": int(sensor_sign),
+        "sensor_sign": 1,  # a MagPy DI file does not record it
         "mark": {"azimuth": di.azimuth, "readings": mark_readings},
         "readings": readings,
         "reference_time": iso_time(di.positions[0].time),
