@@ -59,7 +59,6 @@ class BatchSummary:
     """The outcome of a run: counts, failure messages, files written, notes, seconds."""
 
     sets: int
-    failed: int
     failures: list[str]
     blv_files: list[str]
     plot_files: list[str]
@@ -69,6 +68,11 @@ class BatchSummary:
     #: tasks taken from the resume file instead of evaluated again
     reused: int = 0
     seconds: float = 0.0
+
+    @property
+    def failed(self) -> int:
+        """How many sets failed (one message each in :attr:`failures`)."""
+        return len(self.failures)
 
 
 class ProgressSink(Protocol):
@@ -167,7 +171,6 @@ def _finish(opt, summaries, based, n_sets, failures, duplicates, reused, t0) -> 
     plot_files = write_plots(Path(opt.plots), summaries) if opt.plots and summaries else []
     return BatchSummary(
         sets=n_sets,
-        failed=len(failures),
         failures=failures,
         blv_files=blv_files,
         plot_files=plot_files,
