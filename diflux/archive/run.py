@@ -128,32 +128,46 @@ def run_batch(opt: BatchOptions, progress: ProgressSink | None = None) -> BatchS
     keys = [task_key(okey, t) for t in tasks]
     if progress is not None:
         progress.start(len(tasks))
-    summaries: list[dict] = []
-    based: list[dict] = []  # the table rows with base values, for the adopted baselines
-    failures: list[str] = []
-    n_sets = reused = 0
+    tally = _Tally()
     with ResultsWriter(opt.out) as writer:
         for outcomes, was_done in _outcomes(tasks, keys, log, opt.jobs, series_t, state):
-            reused += was_done
-            nf = 0
+            tally.reused += was_done
+            failed_before = len(tally.failures)
             for o in outcomes:
                 writer.add(o.row)
-                n_sets += 1
-                if o.row["status"] == "error":
-                    nf += 1
-                    failures.append(o.row["error"])
-                if o.summary is not None:
-                    summaries.append(o.summary)
-                    if o.summary.get("baseline"):
-                        based.append(o.row)
+                tally.add(o)
             if progress is not None:
-                progress.advance(nf)
+                progress.advance(len(tally.failures) - failed_before)
     log.finish()
-    return _finish(opt, summaries, based, n_sets, failures, duplicates, reused, t0)
+    return _finish(opt, tally, duplicates, t0)
 
 
-def _finish(opt, summaries, based, n_sets, failures, duplicates, reused, t0) -> BatchSummary:
-    """BLV files and plots after the table, and the summary."""
+@dataclass
+class _Tally:
+    """What a run has gathered so far: sets evaluated, failure messages, tasks taken from the
+    resume file, the summaries of the converged sets (for BLV and plots) and the table rows
+    with base values (for the adopted baselines)."""
+
+    sets: int = 0
+    reused: int = 0
+    failures: list[str] = field(default_factory=list)
+    summaries: list[dict] = field(default_factory=list)
+    based: list[dict] = field(default_factory=list)
+
+    def add(self, o: Outcome) -> None:
+        """Count one set's outcome."""
+        self.sets += 1
+        if o.row["status"] == "error":
+            self.failures.append(o.row["error"])
+        if o.summary is not None:
+            self.summaries.append(o.summary)
+            if o.summary.get("baseline"):
+                self.based.append(o.row)
+
+
+def _finish(opt: BatchOptions, tally: _Tally, duplicates: list[str], t0: float) -> BatchSummary:
+    """BLV files and plots after the table, and the summary (``t0``: the start, perf_counter s)."""
+    summaries = tally.summaries
     with_base = [b for b in summaries if b.get("baseline")]
     notes = []
     if opt.blv and with_base:
@@ -165,18 +179,18 @@ def _finish(opt, summaries, based, n_sets, failures, duplicates, reused, t0) -> 
             )
     blv_files: list[str] = []
     if opt.blv:
-        rows = with_base if opt.method == "linear" else based
+        rows = with_base if opt.method == "linear" else tally.based
         blv_files, more = write_blvs(opt.blv, rows, opt.station, method=opt.method, register=opt.station_file)
         notes += more
     plot_files = write_plots(Path(opt.plots), summaries) if opt.plots and summaries else []
     return BatchSummary(
-        sets=n_sets,
-        failures=failures,
+        sets=tally.sets,
+        failures=tally.failures,
         blv_files=blv_files,
         plot_files=plot_files,
         skipped=duplicates,
         notes=notes,
-        reused=reused,
+        reused=tally.reused,
         seconds=time.perf_counter() - t0,
     )
 
