@@ -60,6 +60,7 @@ def run(args: argparse.Namespace) -> int:
     from diflux.guidance.scheme import default_scheme, scheme_by_name
     from diflux.io.station import load_station
     from diflux.ui.launch import (
+        SessionPlan,
         config_for_station,
         hub_backend,
         make_out_dir,
@@ -102,8 +103,8 @@ def run(args: argparse.Namespace) -> int:
         inc = float(cfg.expected_field.get("I", 60.0))
         scheme_name = args.scheme or default_scheme(inc).name
         scheme = scheme_by_name(scheme_name, inc, args.alpha)
-        session = (measurement, cfg, scheme, scheme_name, args.alpha)
-        code, app = start_app(backend, journal, out_dir, session, warnings, station=station)
+        plan = SessionPlan(measurement, cfg, scheme, scheme_name, args.alpha)
+        code, app = start_app(backend, journal, out_dir, plan, warnings, station=station)
     finally:  # also on Ctrl+C / SIGINT: the simulators' ptys and links are removed
         stop_quietly(backend)
         journal.close()

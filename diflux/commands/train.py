@@ -158,6 +158,7 @@ def resumed_training(path: str, seed: int, blunders: list[str]) -> tuple[int, li
 def run(args: argparse.Namespace) -> int:
     from diflux.guidance.scheme import default_scheme, scheme_by_name
     from diflux.ui.launch import (
+        SessionPlan,
         config_for_station,
         make_out_dir,
         open_journal,
@@ -207,10 +208,8 @@ def run(args: argparse.Namespace) -> int:
                 f"the training seed was lost with the session settings: scoring against seed {seed}"
             )
         autopilot = Autopilot(stop_after=args.stop_after) if args.autopilot else None
-        session = (measurement, cfg, scheme, scheme_name, args.alpha)
-        code, app = start_app(
-            backend, journal, out_dir, session, warnings, trainer=trainer, autopilot=autopilot
-        )
+        plan = SessionPlan(measurement, cfg, scheme, scheme_name, args.alpha)
+        code, app = start_app(backend, journal, out_dir, plan, warnings, trainer=trainer, autopilot=autopilot)
     finally:  # also on Ctrl+C / SIGINT: the simulators' ptys and links are removed
         stop_quietly(backend)
         journal.close()

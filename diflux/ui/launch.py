@@ -10,6 +10,7 @@ from __future__ import annotations
 import asyncio
 import math
 import os
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -199,11 +200,24 @@ def _mkdir(path: Path, exist_ok: bool) -> None:
         ) from None
 
 
+@dataclass(frozen=True)
+class SessionPlan:
+    """What ``measure`` and ``train`` start the app with: the resumed measurement (None: a new
+    session), the settings, the scheme with its name, and the tilt alpha (deg; None: from the
+    inclination)."""
+
+    measurement: Measurement | None
+    config: SessionConfig
+    scheme: Scheme
+    scheme_name: str
+    alpha: float | None
+
+
 def start_app(
     backend: Any,
     journal: Journal,
     out_dir: Path,
-    session: tuple[Measurement | None, SessionConfig, Scheme, str, float | None],
+    plan: SessionPlan,
     warnings: list[str],
     *,
     trainer: Any = None,
@@ -213,14 +227,12 @@ def start_app(
     """Settle the session settings (:func:`settle_settings`), build the app and run it: the
     exit status and the app (its ``outputs`` and ``score`` after the run).
 
-    ``session``: the resumed measurement (or None), the config, the scheme with its name and
-    alpha (deg); ``trainer``: the training's :class:`~diflux.ui.training.Trainer`; ``station``:
+    ``trainer``: the training's :class:`~diflux.ui.training.Trainer`; ``station``:
     the station profile whose adopted baseline the summary compares with."""
     from diflux.ui.app import DifluxApp
 
-    measurement, cfg, scheme, scheme_name, alpha = session
     info = trainer.journal_info() if trainer is not None else None
-    measurement = settle_settings(journal, measurement, cfg, scheme, warnings, info)
+    measurement = settle_settings(journal, plan.measurement, plan.config, plan.scheme, warnings, info)
     adopted = None
     if station is not None:
         from diflux.archive.baseline import adopted_baseline
@@ -231,9 +243,9 @@ def start_app(
         journal,
         out_dir,
         measurement=measurement,
-        config=cfg,
-        scheme_name=scheme_name,
-        alpha=alpha,
+        config=plan.config,
+        scheme_name=plan.scheme_name,
+        alpha=plan.alpha,
         training=trainer,
         resume_warnings=warnings,
         adopted_baseline=adopted,
