@@ -89,7 +89,7 @@ def cross_check(problem: Problem, res: SolveResult, F: np.ndarray) -> Convention
     north = adphi < _TOL
     merid = ok & (north | (np.abs(adphi - math.pi) < _TOL)) & ~horiz
     face = np.sin(xi) > 0
-    d, i = np.flatnonzero(horiz), np.flatnonzero(merid)
+    d, i = horiz.nonzero()[0], merid.nonzero()[0]
     d_class, i_class = _class_codes(dphi > 0, face)[d], _class_codes(north, face)[i]
     d_count, i_count = np.bincount(d_class, minlength=4), np.bincount(i_class, minlength=4)
     if not (d_count.all() and i_count.all()):

@@ -611,17 +611,40 @@ def refine(
     return f.p, f.iterations, f.converged
 
 
+@dataclass(frozen=True)
+class Linearised:
+    """The residuals ``r`` (N,) nT and the Jacobian ``J`` (N, n) of every reading at ``p``."""
+
+    p: np.ndarray
+    r: np.ndarray
+    J: np.ndarray
+
+
 def gauss_newton_step(problem: Problem, p: np.ndarray, used: np.ndarray) -> np.ndarray:
     """``p`` after one undamped Gauss-Newton step on the readings ``used`` (N,) bool: for an
     iteration that changes the problem a little each round from a converged fit (the reduction's
     base values) and is solved in full at its end.  With a-priori rows, one damped step with the
     weights iterated to the data (as :func:`refine`)."""
+    return gauss_newton(problem, p, used)[0]
+
+
+def gauss_newton(problem: Problem, p: np.ndarray, used: np.ndarray) -> tuple[np.ndarray, Linearised | None]:
+    """:func:`gauss_newton_step`, and when every reading is used (and no a-priori rows) the
+    linearisation at the new parameters: the residuals carried along the step (exact to second
+    order in it) and the Jacobian of the step's start, for a step so small (the reduction's last,
+    below 1e-10 rad: :func:`_small_step`) that the statistics at the end need no new model
+    evaluation."""
     if problem.apriori.rows():
-        return refine(problem, p, used, max_iter=1)[0]
-    r, J = problem.subset(np.flatnonzero(used)).rows(p, [])
+        return refine(problem, p, used, max_iter=1)[0], None
+    idx = np.asarray(used).nonzero()[0]
+    r, J = problem.subset(idx).rows(p, [])
     scale = np.sqrt(np.einsum("ij,ij->j", J, J)) + 1e-30
     Js = J / scale
-    return p + _damped_step(Js.T @ Js, Js.T @ r, 0.0) / scale
+    dp = _damped_step(Js.T @ Js, Js.T @ r, 0.0) / scale
+    p_new = p + dp
+    if len(idx) != problem.n or not _small_step(dp):
+        return p_new, None
+    return p_new, Linearised(p_new, r - J @ dp, J)
 
 
 def _start_points(problem: Problem, idx: np.ndarray) -> list[np.ndarray]:
@@ -800,6 +823,7 @@ def solve(
     min_outlier: float = 0.5,
     p0: np.ndarray | None = None,
     p0_converged: bool = False,
+    linearised: Linearised | None = None,
 ) -> SolveResult:
     """Solve the DI problem; optionally reject outliers one at a time.
 
@@ -808,12 +832,13 @@ def solve(
     and its residual exceeds ``min_outlier`` nT, never going below 5 used rows (a-priori rows
     count).  ``expected_b`` (3,) unit vector of the expected field decides the field's sense when
     the data cannot; ``p0`` (a previous solution) skips the sense decision, and
-    ``p0_converged`` says it is converged on these readings already (no refit).
+    ``p0_converged`` says it is converged on these readings already (no refit), and
+    ``linearised`` (at ``p0``) saves the model evaluation of its statistics.
     """
     n = problem.n
     used = np.ones(n, bool) if used is None else np.array(used, dtype=bool)
-    reasons = ["" if u else "excluded" for u in used]
-    idx = np.flatnonzero(used)
+    reasons = ["" if u else "excluded" for u in used.tolist()]
+    idx = used.nonzero()[0]
     unsolvable = _unsolvable(problem, idx, used, reasons)
     if unsolvable is not None:
         return unsolvable
@@ -831,15 +856,19 @@ def solve(
             "all readings in one face: epsilon and S_off are strongly correlated; add readings "
             "in the other face or give a-priori epsilon"
         )
-    rej = _reject(problem, p, used, reasons, conv, reject_outliers, alpha, min_outlier)
+    at_p = linearised if linearised is not None and linearised.p.tolist() == p.tolist() else None
+    rej = _reject(problem, p, used, reasons, conv, reject_outliers, alpha, min_outlier, at_p)
     p, idx, it2, conv, ev = rej.p, rej.idx, rej.iterations, rej.converged, rej.evaluated
     p_norm = normalise(p)
     if abs(p_norm[1] - p[1]) > 1e-12:  # the representation changed: signs of the covariance too
         ev = _evaluate(problem, p_norm, idx)
     p = p_norm
     st, r_all = ev.stats, ev.residuals
-    tstud = np.full(n, np.nan)
-    tstud[idx] = ev.studentized
+    if len(idx) == n:
+        tstud = ev.studentized
+    else:
+        tstud = np.full(n, np.nan)
+        tstud[idx] = ev.studentized
     status, msg = _status(p, st, conv)
     if status.ok:
         warnings.extend(_solution_warnings(p, st))
@@ -909,16 +938,18 @@ def _reject(
     reject_outliers: bool,
     alpha: float,
     min_outlier: float,
+    linearised: Linearised | None = None,
 ) -> _Rejected:
     """Outlier rejection one at a time, then (sigma_S above ROBUST_TRIGGER, 9 readings or more)
     once the robust screen for blunders that mask each other.  Updates ``used`` and ``reasons``
-    in place (the caller's own lists)."""
+    in place (the caller's own lists).  ``linearised``: the model at ``p``, if known."""
     n_ap, n_p = len(problem.apriori.rows()), problem.n_params
-    idx = np.flatnonzero(used)
+    idx = used.nonzero()[0]
     total_it = 0
     screened = False
     while True:
-        ev = _evaluate(problem, p, idx)
+        ev = _evaluate(problem, p, idx, linearised)
+        linearised = None  # p changes from here on
         st, r_all, t_used = ev.stats, ev.residuals, ev.studentized
         if not reject_outliers or not st.rank_ok:
             break
@@ -935,7 +966,7 @@ def _reject(
                     f"(residual {r_all[bad]:+.1f} nT)"
                 )
                 used[bad] = False
-                idx = np.flatnonzero(used)
+                idx = used.nonzero()[0]
                 f = _fit(problem, p, idx)
                 p, conv = f.p, f.converged
                 total_it += f.iterations
@@ -956,7 +987,7 @@ def _reject(
 
 def _status(p: np.ndarray, st: _Stats, conv: bool) -> tuple[Status, str]:
     """Status and message of a finished solve."""
-    if not np.all(np.isfinite(p)):
+    if not all(map(math.isfinite, p.tolist())):
         return Status.NOT_FINITE, "the solution is not finite: check the readings"
     if not st.rank_ok:
         return Status.RANK_DEFICIENT, (
@@ -1124,13 +1155,18 @@ class _Evaluated:
     studentized: np.ndarray
 
 
-def _evaluate(problem: Problem, p: np.ndarray, idx: np.ndarray) -> _Evaluated:
-    """Statistics at ``p`` on the readings ``idx``, a-priori rows weighted by the data's sigma_S."""
+def _evaluate(
+    problem: Problem, p: np.ndarray, idx: np.ndarray, linearised: Linearised | None = None
+) -> _Evaluated:
+    """Statistics at ``p`` on the readings ``idx``, a-priori rows weighted by the data's sigma_S
+    (the model's residuals and Jacobian at ``p`` from ``linearised`` when given)."""
     n_ap = len(problem.apriori.rows())
     k = len(idx)
-    # a-priori weights from the data's own sigma_S
-    m_all, J_all = _Rows(problem, slice(None)).model(p, jac=True)
-    r_all = problem.s - m_all
+    if linearised is None:
+        m_all, J_all = _Rows(problem, slice(None)).model(p, jac=True)
+        r_all = problem.s - m_all
+    else:
+        r_all, J_all = linearised.r, linearised.J
     every = k == problem.n  # every reading used: no gathering
     r_used = r_all if every else r_all[idx]
     sig = problem.apriori.sigma_s or NOMINAL_SIGMA_S

@@ -30,10 +30,11 @@ from diflux.core.reduction import BaseValues, base_value_jacobian, base_values
 from diflux.core.solver import (
     Apriori,
     Direction,
+    Linearised,
     Problem,
     SolveResult,
     direction,
-    gauss_newton_step,
+    gauss_newton,
     normalise,
     solve,
 )
@@ -203,6 +204,7 @@ class Reduced:
     problem: Problem
     iterations: int
     converged: bool
+    linearised: Linearised | None
 
 
 def _reduced(prep: Prepared, series: SeriesAtReadings, p: np.ndarray, F0: float, used: np.ndarray) -> Reduced:
@@ -219,7 +221,7 @@ def _reduced(prep: Prepared, series: SeriesAtReadings, p: np.ndarray, F0: float,
         problem = prep.problem(fld) if base is None else base.with_field(fld.F, fld.dD, fld.dI)
         base = problem
         prev, F0 = p, fld.F0
-        p = gauss_newton_step(problem, p, used)
+        p, lin = gauss_newton(problem, p, used)
         its += 1
         step = max(abs(float(p[0] - prev[0])), abs(float(p[1] - prev[1])))
         if not math.isfinite(step):
@@ -231,7 +233,7 @@ def _reduced(prep: Prepared, series: SeriesAtReadings, p: np.ndarray, F0: float,
             converged = True
             break
         step_before = step
-    return Reduced(p, fld, problem, its, converged)
+    return Reduced(p, fld, problem, its, converged, lin if converged else None)
 
 
 def _solve_reduced(prep: Prepared, series: SeriesAtReadings, first: Direction, F0: float) -> Solved:
@@ -248,6 +250,7 @@ def _solve_reduced(prep: Prepared, series: SeriesAtReadings, first: Direction, F
         prep.expected_b,
         p0=red.p,
         p0_converged=red.converged,
+        linearised=red.linearised,
         reject_outliers=not o.keep_all,
         **o.test,
     )

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -154,10 +154,10 @@ def field_at_readings(
     # the exact magnitude at the readings, the reference time and the (many) scalar samples, the
     # exact direction at the readings and the reference time only
     e2 = series.second_squared if bv.orientation == "HEZ" else None
-    fld = _field(sess, series, magnitude_of_columns(bv, series.columns, e2), D, I)
     n = series.vr.shape[0]
-    D_r, I_r, _ = field_from_variometer(bv, series.stacked[: n + 1])
-    return FieldAtReadings(fld.F, fld.F0, fld.F0_std, D_r[:n] - D_r[n], I_r[:n] - I_r[n], fld.warnings)
+    D_r, I_r, _ = field_from_variometer(bv, series.columns[:, : n + 1].T)
+    changes = (D_r[:n] - D_r[n], I_r[:n] - I_r[n])
+    return _field(sess, series, magnitude_of_columns(bv, series.columns, e2), D, I, changes)
 
 
 def _field(
@@ -166,14 +166,16 @@ def _field(
     magnitude: np.ndarray | None,
     D: float,
     I: float,  # noqa: E741
+    changes: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> FieldAtReadings:
-    """F without the field changes: interpolated from the scalar samples without a variometer (or
-    without scalar samples inside its data), else the scalar (or constant) F carried to each
-    reading by the variometer's change of |B|: ``magnitude`` (M,) nT the exact |B| at the stacked
-    times (:attr:`SeriesAtReadings.stacked`) from the base values, or None before they are known
-    (first order along (D, I) rad)."""
+    """F, and the field changes ``changes`` (dD, dI (N,) rad; None: zero) attached: interpolated
+    from the scalar samples without a variometer (or without scalar samples inside its data), else
+    the scalar (or constant) F carried to each reading by the variometer's change of |B|:
+    ``magnitude`` (M,) nT the exact |B| at the stacked times (:attr:`SeriesAtReadings.stacked`)
+    from the base values, or None before they are known (first order along (D, I) rad)."""
     if series.vr is None or (series.scalar_f is None and sess.scalar_t is not None):
-        return _field_without_variometer(sess)
+        fld = _field_without_variometer(sess)
+        return fld if changes is None else replace(fld, dD=changes[0], dI=changes[1])
     dfp = sess.pillar_difference
     n = series.vr.shape[0]
     # one magnitude for the readings, the reference time and the scalar samples together
@@ -193,7 +195,9 @@ def _field(
         )
     else:
         F0, F0_std = sess.field_f + dfp, math.nan
-    return FieldAtReadings(F0 + (m_read - m_ref), F0, F0_std)
+    if changes is None:
+        return FieldAtReadings(F0 + (m_read - m_ref), F0, F0_std)
+    return FieldAtReadings(F0 + (m_read - m_ref), F0, F0_std, changes[0], changes[1])
 
 
 def _field_without_variometer(sess: Session) -> FieldAtReadings:
