@@ -1,15 +1,33 @@
-"""Time: the one representation used inside diflux, and its parse and format helpers.
+"""Time: the one representation used inside diflux, and every general parse and format helper.
 
-**Inside, a time is a float of POSIX seconds, UTC** (seconds since 1970-01-01T00:00:00Z, leap
-seconds not counted, as ``time.time()``): reading times, reference times, variometer and scalar
-sample times, driver samples and journal stamps.  A float array of them has shape (N,).  Text at
-the edges is ISO 8601 UTC with a ``Z`` (``2018-08-29T07:42:00Z``, milliseconds when not whole
-seconds).  ``numpy.datetime64[ms]`` is used only by the observatory file readers' series
-(IAGA-2002, ImagCDF), converted here with :func:`seconds_from_datetime64`; ``datetime`` objects only
-where a library or a YAML file hands one over (:func:`seconds_from_datetime`, :func:`utc_datetime`).
+**Inside, a time is a float of POSIX seconds, UTC** (s since 1970-01-01T00:00:00Z, leap seconds
+not counted, as ``time.time()``): reading, reference, variometer and scalar sample times of a
+session, the reduction and the evaluation, the drivers' clocks.  A float array of them has shape (N,).
 
-Every function here is pure and raises ``ValueError`` with a message for a bad text; the callers
-add the file and the key.
+At the edges:
+
+* **text** is ISO 8601 UTC with a ``Z`` (``2018-08-29T07:42:00Z``; milliseconds only when not
+  whole seconds): :func:`format_iso`, :func:`parse_seconds` (a time without zone is UTC, one
+  with an offset is converted);
+* **the observatory file readers** (IAGA-2002, ImagCDF, MagPyCDF, MagPy DI, AutoDIF, USGS
+  JSON/XLSM) and their series keep ``numpy.datetime64[ms]`` (UTC, shape (N,)); the station
+  register ``datetime64[s]``: :func:`parse_datetime64` (a text with a zone offset other than
+  UTC is refused: files are in UTC), :func:`seconds_from_datetime64`,
+  :func:`datetime64_from_seconds`, :func:`day_of_year`;
+* **datetime objects** only where a library, a YAML file or a driver sample
+  (``drivers.base.Sample.time``, zone-aware) has one: :func:`seconds_from_datetime`,
+  :func:`utc_datetime`; the guided measurement's events keep the ISO text they were journalled
+  with (checked by :func:`parse_iso_datetime`), so a journal replays as written;
+* **a time of day** an instrument or a spreadsheet gives without a date: seconds since midnight
+  (s, float) from :func:`seconds_of_hhmmss`, dated by :func:`nearest_time_of_day`.
+
+The format modules keep only what is their own layout (an Excel ``HHMMSS`` cell, MagPy's
+``YYYY-MM-DD_hh:mm:ss``, a day number since 1970) as a short wrapper around these.
+
+Every function here is pure and raises ``ValueError`` with a message naming the bad value; the
+callers add the file, line or key.  Strings are never cast to dates as a *bytes* (``S``) array:
+numpy 2.4 ends the process with a segmentation fault on an impossible date in a large one
+(``str`` arrays raise ``ValueError``); IAGA-2002 dates are computed from their digits for that.
 """
 
 from __future__ import annotations
@@ -21,6 +39,10 @@ import numpy as np
 
 #: an example of the expected text, for messages
 ISO_EXAMPLE = "2018-08-29T07:42:00Z"
+#: seconds of a UTC day (s)
+DAY_S = 86400.0
+#: the largest POSIX seconds taken as a time (s; about 31 million years)
+_MAX_SECONDS = 1e15
 
 
 def seconds_from_datetime(t: datetime | date) -> float:
@@ -94,9 +116,12 @@ def seconds_from_datetime64(times: np.ndarray | np.datetime64) -> np.ndarray | f
 
 
 def datetime64_from_seconds(t: np.ndarray | float) -> np.ndarray | np.datetime64:
-    """datetime64[ms] (UTC) of POSIX seconds (rounded to the millisecond)."""
-    ms = np.round(np.asarray(t, dtype=float) * 1e3).astype(np.int64)
-    out = ms.astype("datetime64[ms]")
+    """datetime64[ms] (UTC) of POSIX seconds (rounded to the millisecond).  Raises ValueError for
+    a value that is not finite or beyond +-1e15 s (no date)."""
+    a = np.asarray(t, dtype=float)
+    if not np.all(np.abs(a) <= _MAX_SECONDS):  # NaN fails too
+        raise ValueError(f"{t!r} s is not a time (POSIX seconds)")
+    out = np.round(a * 1e3).astype(np.int64).astype("datetime64[ms]")
     return out[()] if out.ndim == 0 else out
 
 
@@ -111,20 +136,76 @@ def iso_datetime64_array(times: np.ndarray) -> list[str]:
     return [t[:-4] + "Z" if t.endswith(".000") else t + "Z" for t in np.datetime_as_string(times, unit="ms")]
 
 
-def parse_datetime64(text: str) -> np.datetime64:
-    """An ISO 8601 UTC time (``Z`` or ``+00:00`` suffix optional) as datetime64[ms]; another zone
-    offset or a bad text raises ValueError."""
-    t = str(text).strip()
-    if t.endswith("Z"):
+def parse_datetime64(value: Any, unit: str = "ms") -> np.datetime64:
+    """A UTC time as ``datetime64[unit]`` from an ISO 8601 text (``Z`` or ``+00:00`` optional, a
+    space for the ``T`` allowed, a date alone is its midnight), a datetime (a naive one is UTC, a
+    zone-aware one converted), a date or a datetime64.
+
+    Raises ValueError naming the value for anything else: a text with another zone offset, an
+    impossible date, an empty text, numpy's words ``now``/``today``/``NaT``, a number."""
+    if isinstance(value, np.datetime64):
+        if np.isnat(value):
+            raise ValueError("NaT is not a time")
+        return value.astype(f"datetime64[{unit}]")
+    if isinstance(value, datetime):
+        if value.tzinfo is not None:
+            value = value.astimezone(UTC).replace(tzinfo=None)
+        return np.datetime64(value, unit)
+    if isinstance(value, date):
+        return np.datetime64(value.isoformat(), unit)
+    if not isinstance(value, str):
+        raise ValueError(f"{value!r} is not an ISO 8601 time")
+    t = value.strip()
+    if t.endswith(("Z", "z")):
         t = t[:-1]
     elif t.endswith("+00:00"):
         t = t[:-6]
     if len(t) > 10 and ("+" in t[10:] or "-" in t[10:]):
-        raise ValueError(f"{text!r}: give times in UTC (Z), not with another zone offset")
+        raise ValueError(f"{value!r}: give times in UTC (Z), not with another zone offset")
+    if not t[:4].isdigit():  # numpy reads "", "now", "today" and "NaT" as times
+        raise ValueError(f"{value!r} is not an ISO 8601 time")
     try:
-        return np.datetime64(t.replace(" ", "T"), "ms")
+        return np.datetime64(t.replace(" ", "T", 1), unit)
     except ValueError:
-        raise ValueError(f"{text!r} is not an ISO 8601 time") from None
+        raise ValueError(f"{value!r} is not an ISO 8601 time") from None
+
+
+def day_of_year(t: np.ndarray | np.datetime64) -> np.ndarray | int:
+    """The UTC day of the year (1 on 1 January, 366 on 31 December of a leap year) of datetime64
+    values (any unit)."""
+    days = np.asarray(t).astype("datetime64[D]")
+    out = (days - days.astype("datetime64[Y]")).astype(np.int64) + 1
+    return int(out) if out.ndim == 0 else out
+
+
+# --------------------------------------------------------------------------- times of day
+
+
+def seconds_of_hhmmss(text: str, *, wrap_days: bool = False) -> float:
+    """Seconds since midnight (s) of an ``HHMMSS`` or ``HHMMSS.s`` time of day (one or more hour
+    digits).  ``wrap_days``: the hours count on past 23 into the next days (GSM-19 ``410356`` is
+    17:03:56 of the second day) and are taken modulo 24.  Raises ValueError naming the text."""
+    whole, _, frac = text.strip().partition(".")
+    if not (len(whole) >= 5 and _digits(whole) and (not frac or _digits(frac))):
+        raise ValueError(f"time of day {text!r} is not HHMMSS")
+    hh, mm, ss = int(whole[:-4]), int(whole[-4:-2]), float(f"{whole[-2:]}.{frac or 0}")
+    if wrap_days:
+        hh %= 24
+    if hh > 23 or mm > 59 or ss >= 60.0:
+        raise ValueError(f"invalid time of day {text!r}")
+    return hh * 3600 + mm * 60 + ss
+
+
+def _digits(text: str) -> bool:
+    return text.isascii() and text.isdigit()
+
+
+def nearest_time_of_day(seconds_of_day: float, near: float) -> float:
+    """POSIX seconds (UTC) of the time with this time of day (s since midnight) closest to
+    ``near`` (POSIX seconds): the day before, of or after ``near``'s UTC date, so an instrument
+    time of 23:59:59.9 read at 00:00:00.1 is of the day before."""
+    midnight = near - near % DAY_S
+    return min((midnight + d * DAY_S + seconds_of_day for d in (-1, 0, 1)), key=lambda c: abs(c - near))
 
 
 def seconds_from_iso_array(times: tuple | list) -> np.ndarray | None:

@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from diflux.core.schema import finite_number
+from diflux.core.time import parse_datetime64
 from diflux.errors import InputError
 from diflux.io.atomic import atomic_write_text
 from diflux.io.legacy import LegacySet, MarkFaces
@@ -91,11 +92,12 @@ def read_magpy_di(path: str | Path) -> MagpyDI:
 
 
 def _time(text: str, source: str, where: str) -> np.datetime64:
+    """A time in MagPy's layout ``YYYY-MM-DD_hh:mm:ss`` (UTC) as datetime64[ms]."""
     t = text.strip().replace("_", "T")
     try:
         if not _TIME_RE.fullmatch(t):
             raise ValueError
-        return np.datetime64(t, "ms")
+        return parse_datetime64(t)
     except ValueError:
         raise InputError(
             f"bad time {text!r} (expected YYYY-MM-DD_hh:mm:ss)", source=source, where=where

@@ -30,7 +30,6 @@ applies a pillar difference to a set's base values.
 
 from __future__ import annotations
 
-import datetime as dt
 import math
 import os
 from collections.abc import Mapping
@@ -43,6 +42,7 @@ import numpy as np
 import yaml
 
 from diflux.core.schema import Section, show
+from diflux.core.time import parse_datetime64
 from diflux.core.vocabulary import Orientation
 from diflux.errors import InputError
 
@@ -68,23 +68,9 @@ _PILLAR_KEYS = ("f_difference", "dD", "dI", "dF")
 
 
 def to_time(value: Any) -> np.datetime64:
-    """A UTC time (``datetime64[s]``) from a date, a datetime or an ISO text (``Z`` allowed)."""
-    if isinstance(value, np.datetime64):
-        return value.astype("datetime64[s]")
-    if isinstance(value, dt.datetime):
-        if value.tzinfo is not None:
-            value = value.astimezone(dt.UTC).replace(tzinfo=None)
-        return np.datetime64(value, "s")
-    if isinstance(value, dt.date):
-        return np.datetime64(value.isoformat(), "s")
-    if isinstance(value, str) and value.strip():
-        text = value.strip().replace(" ", "T")
-        if text.endswith("Z"):
-            text = text[:-1]
-        elif len(text) > 19 and text[-6] in "+-":
-            raise ValueError(f"give UTC times (with Z), not {value!r}")
-        return np.datetime64(text, "s")
-    raise ValueError(f"not a time: {value!r}")
+    """A UTC time (``datetime64[s]``) from a date, a datetime, a datetime64 or an ISO text (``Z``
+    allowed), by :func:`diflux.core.time.parse_datetime64`; ValueError naming a bad one."""
+    return parse_datetime64(value, "s")
 
 
 @dataclass(frozen=True)

@@ -21,7 +21,6 @@ the mark faces are checked against the expected field, which also decides the fi
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,11 +29,12 @@ from typing import Any
 import numpy as np
 
 from diflux.core.schema import finite_number as number
+from diflux.core.time import datetime64_from_seconds, parse_datetime64
 from diflux.core.vocabulary import Face, Orientation
 from diflux.errors import InputError
 from diflux.io.legacy import LegacySet, MarkFaces, attach_usgs_samples, session_skeleton
 from diflux.io.loader import load_text, read_capped
-from diflux.io.series import iso_time, parse_time
+from diflux.io.series import iso_time
 
 __all__ = ["read_usgs_sets", "parse_usgs_sets"]
 
@@ -44,14 +44,11 @@ MARK_TYPES = {"FirstMarkUp", "FirstMarkDown", "SecondMarkUp", "SecondMarkDown"}
 
 
 def _time(value: Any, src: str, where: str) -> np.datetime64:
+    """A time of the file: POSIX seconds (a JSON number) or ISO 8601 UTC text."""
     try:
-        if isinstance(value, bool):
-            raise ValueError
-        if isinstance(value, int | float):
-            if not math.isfinite(value):
-                raise ValueError
-            return np.datetime64(int(round(value * 1000)), "ms")
-        return parse_time(str(value))
+        if isinstance(value, int | float) and not isinstance(value, bool):
+            return datetime64_from_seconds(value)
+        return parse_datetime64(value)
     except (ValueError, OverflowError):
         raise InputError(f"bad time {value!r}", source=src, where=where) from None
 

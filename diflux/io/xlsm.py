@@ -29,6 +29,7 @@ import numpy as np
 
 from diflux.core.angles import parse_dms
 from diflux.core.schema import finite_number as number
+from diflux.core.time import parse_datetime64, seconds_of_hhmmss
 from diflux.core.vocabulary import Face, Orientation
 from diflux.errors import InputError
 from diflux.io.legacy import LegacySet, MarkFaces, attach_usgs_samples, session_skeleton
@@ -92,18 +93,15 @@ def _num(value: Any, src: str, where: str, what: str) -> float | None:
 
 
 def _time(date: str, value: Any, src: str, where: str) -> np.datetime64 | None:
+    """A reading's time (datetime64[ms] UTC): the set's day and the sheet's ``HHMMSS`` number
+    (``74200`` is 07:42:00; fractions of a second dropped); None for an empty cell."""
     if value is None or value == "":
         return None
     try:
-        v = int(float(value))
-        if not 0 <= v <= 235959:
-            raise ValueError
-        hh, mm, ss = v // 10000, (v // 100) % 100, v % 100
-        if mm > 59 or ss > 59:
-            raise ValueError
-        return np.datetime64(f"{date}T{hh:02d}:{mm:02d}:{ss:02d}", "ms")
-    except (TypeError, ValueError):
+        seconds = seconds_of_hhmmss(f"{int(float(value)):06d}")
+    except (TypeError, ValueError, OverflowError):
         raise InputError(f"time {value!r} is not HHMMSS", source=src, where=where) from None
+    return parse_datetime64(date) + np.timedelta64(int(seconds), "s")
 
 
 def read_xlsm_set(
@@ -149,7 +147,7 @@ def _date(ms, src: str) -> str:
         raise InputError("no date (measurement!B8 year, C8 MMDD)", source=src)
     date = f"{int(year):04d}-{int(mmdd) // 100:02d}-{int(mmdd) % 100:02d}"
     try:
-        np.datetime64(date, "D")
+        parse_datetime64(date, "D")
     except ValueError:
         raise InputError(f"bad date {date}", source=src, where="measurement!B8:C8") from None
     return date
