@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from diflux.core.time import DAY_S, datetime64_from_seconds, format_iso, parse_datetime64
 from diflux.core.vocabulary import Orientation
 from diflux.errors import InputError
 from diflux.io.series import FieldSeries, checked_coordinates
@@ -40,7 +41,6 @@ __all__ = ["looks_like_magpycdf", "read_magpycdf", "write_magpycdf", "parse_delt
 
 _KEYS = ("x", "y", "z", "f")
 _TIMEDELTA_RE = re.compile(r"timedelta\(\s*seconds\s*=\s*([-+0-9.eE]+)\s*\)")
-_DAY_MS = 86_400_000
 
 
 def _attr_text(g: dict, name: str) -> str:
@@ -63,18 +63,20 @@ def looks_like_magpycdf(path: str | Path) -> bool:
 
 
 def _epoch_ms(text: str) -> int | None:
-    """Milliseconds since 1970 of ``2018-01-01 00:00:00`` or of a day number (``17532.0``)."""
+    """Milliseconds since 1970 (UTC) of a delta's bound: MagPy's day number since 1970-01-01
+    (``17532.0``) or a time text (``2018-01-01 00:00:00``); None when it is neither."""
     t = str(text).strip()
     if not t:
         return None
     try:
-        return round(float(t) * _DAY_MS)
+        day = float(t)
     except ValueError:
-        pass
+        day = None
     try:
-        return int(np.datetime64(t.replace(" ", "T"), "ms").astype(np.int64))
+        t64 = parse_datetime64(t) if day is None else datetime64_from_seconds(day * DAY_S)
     except ValueError:
         return None
+    return int(t64.astype(np.int64))
 
 
 def _delta_value(key: str, text: str) -> float | None:
@@ -312,7 +314,7 @@ def _apply_corrections(series: FieldSeries, header: dict[str, str]) -> None:
                 series.values[letters[key]][mask] += value
                 done.append(f"{key} {value:+g} nT")
         if done:
-            valid = " to ".join(_iso_day(x) for x in (ep["st"], ep["et"]) if x is not None)
+            valid = " to ".join(format_iso(x / 1000) for x in (ep["st"], ep["et"]) if x is not None)
             series.warnings.append(
                 f"{src}: DataDeltaValues ({valid or 'always'}) applied to "
                 f"{int(mask.sum())} samples: {', '.join(done)}"
@@ -322,10 +324,6 @@ def _apply_corrections(series: FieldSeries, header: dict[str, str]) -> None:
         series.times = (t + shift)[order].astype("datetime64[ms]")
         series.values = {k: v[order] for k, v in series.values.items()}
     _apply_compensation(series, header, letters)
-
-
-def _iso_day(ms: int) -> str:
-    return str(np.datetime64(int(ms), "ms"))[:19].replace("T", " ")
 
 
 def _apply_compensation(series: FieldSeries, header: dict[str, str], letters: dict[str, str]) -> None:
