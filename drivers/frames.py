@@ -40,6 +40,8 @@ from datetime import UTC, date, datetime, timedelta
 
 from diflux.drivers.protocols import ProtocolError
 
+from diflux.core.time import nearest_time_of_day, seconds_from_datetime, seconds_of_hhmmss, utc_datetime
+
 F_MIN, F_MAX = 15000.0, 120000.0  # nT, plausible total field anywhere on Earth
 
 # --------------------------------------------------------------------------- LEMI-025 / 036
@@ -195,14 +197,11 @@ def _text(line: bytes, terminator: bytes = b"\r\n") -> str:
 
 
 def _hhmmss(text: str, wrap_days: bool = False) -> float:
-    """Seconds of day from ``HHMMSS[.s]`` (hours past 23 wrap when ``wrap_days``)."""
-    whole, _, frac = text.partition(".")
-    hh, mm, ss = int(whole[:-4]), int(whole[-4:-2]), float(whole[-2:] + "." + (frac or "0"))
-    if wrap_days:
-        hh %= 24
-    if hh > 23 or mm > 59 or ss >= 60.0:
-        raise ProtocolError(f"invalid time of day {text!r}")
-    return hh * 3600 + mm * 60 + ss
+    """Seconds of day (s) from ``HHMMSS[.s]`` (hours past 23 wrap when ``wrap_days``)."""
+    try:
+        return seconds_of_hhmmss(text, wrap_days=wrap_days)
+    except ValueError as err:
+        raise ProtocolError(str(err)) from None
 
 
 def _field(text: str) -> float:
@@ -245,11 +244,9 @@ def decode_gsm19(line: bytes) -> ScalarReading:
 
 
 def day_time_near(seconds_of_day: float, near: datetime) -> datetime:
-    """The UTC datetime with this time of day closest to ``near`` (handles midnight roll-over)."""
-    near = near.astimezone(UTC)
-    midnight = near.replace(hour=0, minute=0, second=0, microsecond=0)
-    cands = [midnight + timedelta(days=d, seconds=seconds_of_day) for d in (-1, 0, 1)]
-    return min(cands, key=lambda c: abs(c - near))
+    """The UTC datetime with this time of day (s) closest to ``near`` (handles midnight
+    roll-over; :func:`diflux.core.time.nearest_time_of_day`)."""
+    return utc_datetime(nearest_time_of_day(seconds_of_day, seconds_from_datetime(near)))
 
 
 # --------------------------------------------------------------------------- POS-1 / POS-4

@@ -13,10 +13,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from datetime import datetime
 from typing import Any, ClassVar
 
 from diflux.core import schema
+from diflux.core.time import parse_iso_datetime
 from diflux.core.vocabulary import EventType, MarkPhase
 from diflux.errors import InputError
 from diflux.guidance.config import SessionConfig
@@ -311,7 +311,7 @@ def iso_time(key: str) -> schema.Parser:
         if not isinstance(v, str):
             raise schema.Invalid(f"{key!r} {v!r} is not a str")
         try:
-            t = datetime.fromisoformat(v.replace("Z", "+00:00"))
+            t = parse_iso_datetime(v)
         except ValueError:
             raise schema.Invalid(f"{key!r} {v!r} is not an ISO 8601 time") from None
         if t.tzinfo is None:
