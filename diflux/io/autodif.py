@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from diflux.core.time import parse_datetime64
 from diflux.errors import InputError
 from diflux.io.series import FieldSeries, attach_field_data, iso_time
 from diflux.io.tags import SESSION_FORMAT
@@ -129,7 +130,7 @@ def _reading(raw: str, lineno: int, source: str) -> AutodifReading:
             where=where,
         )
     try:
-        t = np.datetime64(f"{f[1]}T{f[2]}", "ms")
+        t = parse_datetime64(f"{f[1]}T{f[2]}")
     except ValueError:
         raise InputError(f"bad date/time {f[1]} {f[2]!r}", source=source, where=where) from None
     nums = []

@@ -21,9 +21,10 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from diflux.core.geometry import phi_from_hz
+from diflux.core.time import parse_seconds
 from diflux.core.vocabulary import Face, Orientation, StepKind
 from diflux.guidance.live import finite
-from diflux.guidance.measurement import Measurement, Solution, Step, parse_iso
+from diflux.guidance.measurement import Measurement, Solution, Step
 
 #: Blunder kinds: what the trainee "wrote down" differs from the true circle reading.
 BLUNDERS = {
@@ -132,7 +133,7 @@ class Trainer:
     def score(self, m: Measurement, sol: Solution) -> dict[str, Any]:
         """Errors against the simulator's truth, time per reading, blunders caught."""
         out: dict[str, Any] = {}
-        times = sorted(parse_iso(r.time).timestamp() for r in m.readings)
+        times = sorted(parse_seconds(r.time) for r in m.readings)
         if len(times) > 1:
             out["time per reading (s)"] = _round((times[-1] - times[0]) / (len(times) - 1), 1)
         out.update(blunder_tally(m))
