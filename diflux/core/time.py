@@ -84,18 +84,16 @@ def parse_seconds(value: Any) -> float:
 
 
 def format_iso(t: float | datetime, *, timespec: str = "auto") -> str:
-    """ISO 8601 UTC text with a ``Z`` of POSIX seconds (or a datetime).
+    """ISO 8601 UTC text with a ``Z`` of POSIX seconds (or of a datetime, a naive one UTC), rounded
+    to the millisecond (``07:42:00.9996`` is ``07:42:01``).
 
     ``timespec``: ``auto`` (milliseconds only when not whole seconds), ``milliseconds`` or
-    ``seconds``."""
+    ``seconds`` (then rounded to the second)."""
     if isinstance(t, datetime):
-        dt = t.astimezone(UTC)
-        whole = dt.microsecond == 0
-    else:
-        dt = utc_datetime(t)
-        whole = abs(t - round(t)) <= 5e-4
+        t = seconds_from_datetime(t)
+    dt = utc_datetime(round(t) if timespec == "seconds" else round(t * 1e3) / 1e3)
     if timespec == "auto":
-        timespec = "seconds" if whole else "milliseconds"
+        timespec = "seconds" if dt.microsecond == 0 else "milliseconds"
     return dt.isoformat(timespec=timespec).replace("+00:00", "Z")
 
 
@@ -215,6 +213,8 @@ def seconds_from_iso_array(times: tuple | list) -> np.ndarray | None:
     if set(map(type, times)) == {str}:
         text = np.array(times)
         if not np.all(np.char.endswith(text, "Z")) or np.any(np.char.find(text, "+") >= 0):
+            return None
+        if not np.all(np.char.isdigit(text.astype("U4"))):  # numpy reads "", now, today, NaT
             return None
         return np.char.rstrip(text, "Z").astype("datetime64[us]").astype(np.int64) / 1e6
     if all(type(x) is datetime and x.tzinfo is not None for x in times):
