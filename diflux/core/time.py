@@ -136,8 +136,8 @@ def iso_datetime64_array(times: np.ndarray) -> list[str]:
 
 def parse_datetime64(value: Any, unit: str = "ms") -> np.datetime64:
     """A UTC time as ``datetime64[unit]`` from an ISO 8601 text (``Z`` or ``+00:00`` optional, a
-    space for the ``T`` allowed, a date alone is its midnight), a datetime (a naive one is UTC, a
-    zone-aware one converted), a date or a datetime64.
+    space for the ``T`` allowed, a date alone is its midnight, a finer time cut to ``unit``), a
+    datetime (a naive one is UTC, a zone-aware one converted), a date or a datetime64.
 
     Raises ValueError naming the value for anything else: a text with another zone offset, an
     impossible date, an empty text, numpy's words ``now``/``today``/``NaT``, a number."""
