@@ -88,6 +88,7 @@ ATTRIBUTE_EDITS = [
     {"DataDeltaValues": "st_x,f_abc;;"},
     {"DataDeltaValues": '{"0": {"st": "yesterday", "f": "many"}}'},
     {"DataDeltaValues": "{broken json"},
+    {"DataDeltaValues": "st_inf,f_1.0;st_now,et_Z,f_2.0"},  # was an OverflowError; now: always
     {"DataCompensationX": "abc", "DataCompensationZ": "1e309"},
     {"DataRotationAlpha": "2018_x", "DataRotationBeta": "garbage"},
     {"DataDeltaValuesApplied": "1"},

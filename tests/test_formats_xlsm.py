@@ -104,3 +104,30 @@ def test_not_a_residual_sheet(tmp_path: Path):
     (tmp_path / "junk.xlsm").write_bytes(b"PK\x03\x04 not really")
     with pytest.raises(InputError, match="junk.xlsm"):
         read_xlsm(tmp_path / "junk.xlsm")
+
+
+@pytest.mark.parametrize("cell", ["076000", "235960", "-1", "inf", "7:42", 250000])
+def test_a_bad_time_cell_names_the_row(tmp_path: Path, cell):
+    """Times are HHMMSS numbers (core/time's seconds_of_hhmmss); a bad one is one message."""
+    ded = json.loads(_need(USGS / "DED-20140952243.session.json").read_text())
+    path = _workbook(ded, tmp_path / "x.xlsm")
+    wb = openpyxl.load_workbook(path)
+    row = CELLS_D[2][0]
+    wb["measurement"][f"B{row}"] = cell
+    wb.save(path)
+    with pytest.raises(InputError, match=rf"measurement!row {row}: time {cell!r} is not HHMMSS"):
+        read_xlsm(path)
+
+
+def test_a_time_cell_is_on_the_day_of_the_sheet(tmp_path: Path):
+    """B8 2016, C8 229 (MMDD) and readings at 74200, 74201 are 2016-02-29T07:42:00Z, ...:01Z."""
+    ded = json.loads(_need(USGS / "DED-20140952243.session.json").read_text())
+    path = _workbook(ded, tmp_path / "x.xlsm")
+    wb = openpyxl.load_workbook(path)
+    ms = wb["measurement"]
+    ms["B8"], ms["C8"] = 2016, 229
+    for k, (row, _) in enumerate(CELLS_D):
+        ms[f"B{row}"] = 74200 + k
+    wb.save(path)
+    s, _ = read_xlsm(path)
+    assert [r["time"] for r in s["readings"][:2]] == ["2016-02-29T07:42:00Z", "2016-02-29T07:42:01Z"]

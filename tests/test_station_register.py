@@ -97,6 +97,13 @@ EVENT = "  - {time: 2026-03-02T08:00:00Z, what: hut painted}\n"
         ("- {end: 2026-06-01}", "- {end: 2026-07-01}", "station.pillars.B.epochs[1]: epoch"),
         ("dF: 0.8", "dF: soon", "station.pillars.B.dF: must be a number"),
         (EVENT, EVENT + "  - {time: yesterday, what: x}\n", "station.events[2].time: must be a date"),
+        (EVENT, EVENT + "  - {time: now, what: x}\n", "station.events[2].time: must be a date"),
+        (EVENT, EVENT + "  - {time: '', what: x}\n", "station.events[2].time: must be a date"),
+        (
+            EVENT,
+            EVENT + "  - {time: '2026-03-02T10:00:00+02:00', what: x}\n",
+            "station.events[2].time: must be a date or UTC time like 2026-07-14T10:00:00Z",
+        ),
         (
             EVENT,
             EVENT + "  - {time: 2026-01-01, what: x, breaks: [Q]}\n",
