@@ -212,7 +212,7 @@ def test_nat_and_non_finite_seconds_are_refused() -> None:
 
 
 def test_the_one_pass_parse_leaves_numpy_words_to_the_named_parse() -> None:
-    for bad in ("nowZ", "Z", "NaTZ", "todayZ"):
+    for bad in ("nowZ", "Z", "NaTZ", "todayZ", "2018-08-29T06:42:00-01:00Z"):
         assert dtime.seconds_from_iso_array(("2018-08-29T07:42:00Z", bad)) is None
         with pytest.raises(ValueError, match="ISO 8601"):
             dtime.parse_seconds(bad)

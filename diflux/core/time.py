@@ -102,6 +102,24 @@ def iso_day(t: float) -> str:
     return utc_datetime(t).date().isoformat()
 
 
+def seconds_from_iso_array(times: tuple | list) -> np.ndarray | None:
+    """POSIX seconds of many ISO 8601 UTC texts ending in Z (parsed by numpy in one pass) or of
+    zone-aware datetimes; None for anything else (the caller then parses them one at a time to
+    name a bad one)."""
+    if set(map(type, times)) == {str}:
+        text = np.array(times)
+        if not np.all(np.char.endswith(text, "Z")) or np.any(np.char.find(text, "+") >= 0):
+            return None
+        if np.any(np.char.find(text, "-", 10) >= 0):  # a zone offset before the Z
+            return None
+        if not np.all(np.char.isdigit(text.astype("U4"))):  # numpy reads "", now, today, NaT
+            return None
+        return np.char.rstrip(text, "Z").astype("datetime64[us]").astype(np.int64) / 1e6
+    if all(type(x) is datetime and x.tzinfo is not None for x in times):
+        return np.array([x.timestamp() for x in times])
+    return None
+
+
 # --------------------------------------------------------------------------- arrays (datetime64)
 
 
@@ -160,7 +178,7 @@ def parse_datetime64(value: Any, unit: str = "ms") -> np.datetime64:
         t = t[:-6]
     if len(t) > 10 and ("+" in t[10:] or "-" in t[10:]):
         raise ValueError(f"{value!r}: give times in UTC (Z), not with another zone offset")
-    if not t[:4].isdigit():  # numpy reads "", "now", "today" and "NaT" as times
+    if not _digits(t[:4]):  # numpy reads "", "now", "today" and "NaT" as times
         raise ValueError(f"{value!r} is not an ISO 8601 time")
     try:
         return np.datetime64(t.replace(" ", "T", 1), unit)
@@ -204,19 +222,3 @@ def nearest_time_of_day(seconds_of_day: float, near: float) -> float:
     time of 23:59:59.9 read at 00:00:00.1 is of the day before."""
     midnight = near - near % DAY_S
     return min((midnight + d * DAY_S + seconds_of_day for d in (-1, 0, 1)), key=lambda c: abs(c - near))
-
-
-def seconds_from_iso_array(times: tuple | list) -> np.ndarray | None:
-    """POSIX seconds of many ISO 8601 UTC texts ending in Z (parsed by numpy in one pass) or of
-    zone-aware datetimes; None for anything else (the caller then parses them one at a time to
-    name a bad one)."""
-    if set(map(type, times)) == {str}:
-        text = np.array(times)
-        if not np.all(np.char.endswith(text, "Z")) or np.any(np.char.find(text, "+") >= 0):
-            return None
-        if not np.all(np.char.isdigit(text.astype("U4"))):  # numpy reads "", now, today, NaT
-            return None
-        return np.char.rstrip(text, "Z").astype("datetime64[us]").astype(np.int64) / 1e6
-    if all(type(x) is datetime and x.tzinfo is not None for x in times):
-        return np.array([x.timestamp() for x in times])
-    return None
