@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 from scipy.linalg import cho_solve_banded, cholesky_banded
 
+from diflux.core.time import day_of_year
 from diflux.errors import InputError
 from diflux.evaluation.results import EvaluationResult
 from diflux.io.blv import DF_MISSING, Blv, BlvAdopted, BlvObserved
@@ -198,7 +199,7 @@ class AdoptedBaseline:
 
 
 def _doy(t: np.datetime64) -> int:
-    return int((t.astype("datetime64[D]") - t.astype("datetime64[Y]")).astype(int)) + 1
+    return day_of_year(t)
 
 
 def components_of(orientation: str) -> tuple[str, str, str]:

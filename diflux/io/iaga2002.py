@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from diflux.core.time import day_of_year
 from diflux.errors import InputError
 from diflux.io.atomic import atomic_write_text
 from diflux.io.loader import MAX_SERIES_BYTES, read_capped, too_large
@@ -401,8 +402,7 @@ def write_iaga2002(path: str | Path | io.TextIOBase, series: FieldSeries) -> Non
             v = np.full(n, 88888.0)
         cols.append(v)
     t = series.times.astype("datetime64[ms]")
-    days = t.astype("datetime64[D]")
-    doy = (days - days.astype("datetime64[Y]")).astype(int) + 1
+    doy = day_of_year(t)
     stamps = np.datetime_as_string(t, unit="ms")
     lines = [
         f"{s[:10]} {s[11:23]} {d:03d}   " + "".join(f"{c[i]:10.2f}" for c in cols)
