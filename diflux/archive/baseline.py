@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 from scipy.linalg import cho_solve_banded, cholesky_banded
 
-from diflux.core.time import day_of_year
+from diflux.core.time import DAY_S, day_of_year
 from diflux.errors import InputError
 from diflux.evaluation.results import EvaluationResult
 from diflux.io.blv import DF_MISSING, Blv, BlvAdopted, BlvObserved
@@ -63,7 +63,6 @@ __all__ = [
     "breaks_for",
 ]
 
-DAY_S = 86400.0
 #: components and their units per variometer orientation (D in minutes of arc)
 COMPONENTS = {"HEZ": ("H", "D", "Z"), "XYZ": ("X", "Y", "Z")}
 UNITS = {"H": "nT", "D": "arcmin", "Z": "nT", "X": "nT", "Y": "nT"}
