@@ -340,10 +340,7 @@ def levenberg_marquardt(
     cost = float(r @ r)
     lam = 1e-8
     for it in range(1, max_iter + 1):
-        scale = np.sqrt(np.einsum("ij,ij->j", J, J)) + 1e-30
-        Js = J / scale
-        A = Js.T @ Js
-        g = Js.T @ r
+        A, g, scale = _scaled_normal(J, r)
         while True:
             dp = _damped_step(A, g, lam) / scale
             if lam < 1e-6 and _small_step(dp):  # a Gauss-Newton step this small: converged
@@ -373,6 +370,14 @@ def levenberg_marquardt(
 
 
 _EYES = {n: np.eye(n) for n in (N_PARAMS, N_PARAMS + 1)}
+
+
+def _scaled_normal(J: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The normal matrix (n, n) and gradient (n,) of the column-scaled Jacobian ``J`` (m, n) and
+    residuals ``r`` (m,) (Marquardt's scaling: unit columns), and the column norms (n,)."""
+    A0 = J.T @ J
+    scale = np.sqrt(A0.diagonal()) + 1e-30
+    return A0 / (scale[:, None] * scale), (J.T @ r) / scale, scale
 
 
 def _damped_step(A: np.ndarray, g: np.ndarray, lam: float) -> np.ndarray:
@@ -638,9 +643,8 @@ def gauss_newton(problem: Problem, p: np.ndarray, used: np.ndarray) -> tuple[np.
         return refine(problem, p, used, max_iter=1)[0], None
     idx = np.asarray(used).nonzero()[0]
     r, J = problem.subset(idx).rows(p, [])
-    scale = np.sqrt(np.einsum("ij,ij->j", J, J)) + 1e-30
-    Js = J / scale
-    dp = _damped_step(Js.T @ Js, Js.T @ r, 0.0) / scale
+    A, g, scale = _scaled_normal(J, r)
+    dp = _damped_step(A, g, 0.0) / scale
     p_new = p + dp
     if len(idx) != problem.n or not _small_step(dp):
         return p_new, None
@@ -824,6 +828,7 @@ def solve(
     p0: np.ndarray | None = None,
     p0_converged: bool = False,
     linearised: Linearised | None = None,
+    excluded_reason: str = "excluded",
 ) -> SolveResult:
     """Solve the DI problem; optionally reject outliers one at a time.
 
@@ -833,11 +838,12 @@ def solve(
     count).  ``expected_b`` (3,) unit vector of the expected field decides the field's sense when
     the data cannot; ``p0`` (a previous solution) skips the sense decision, and
     ``p0_converged`` says it is converged on these readings already (no refit), and
-    ``linearised`` (at ``p0``) saves the model evaluation of its statistics.
+    ``linearised`` (at ``p0``) saves the model evaluation of its statistics.  The readings not
+    in ``used`` are given ``excluded_reason``.
     """
     n = problem.n
     used = np.ones(n, bool) if used is None else np.array(used, dtype=bool)
-    reasons = ["" if u else "excluded" for u in used.tolist()]
+    reasons = ["" if u else excluded_reason for u in used.tolist()]
     idx = used.nonzero()[0]
     unsolvable = _unsolvable(problem, idx, used, reasons)
     if unsolvable is not None:

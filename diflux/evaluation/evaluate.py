@@ -61,6 +61,8 @@ SCALE_READINGS = 3
 #: most rounds of the base-value iteration of the reduction (one Gauss-Newton step each; it
 #: converges in three to five)
 REDUCTION_ROUNDS = 12
+#: why a reading left out from the start is not used
+SUPERSEDED = "superseded by a redo"
 
 
 @dataclass(frozen=True)
@@ -74,9 +76,10 @@ class Options:
     fluxgate_scale: str = "auto"  # auto | fixed | estimate
 
     @property
-    def test(self) -> dict[str, float]:
-        """The outlier test's keyword arguments of :func:`diflux.core.solver.solve`."""
-        return {"alpha": self.alpha, "min_outlier": self.min_outlier}
+    def test(self) -> dict[str, float | str]:
+        """Keyword arguments of :func:`diflux.core.solver.solve`: the outlier test's, and the
+        reason of the readings left out from the start (superseded by a redo)."""
+        return {"alpha": self.alpha, "min_outlier": self.min_outlier, "excluded_reason": SUPERSEDED}
 
 
 @dataclass(frozen=True)
@@ -411,11 +414,8 @@ def build_result(
         azimuth = np.degrees(solved.problem.azimuth(p[0], p[1])) % 360.0
     else:  # meridian readings have no azimuth without a solution
         azimuth = np.where(sess.meridian, np.nan, np.degrees(prep.phi) % 360.0)
-    reasons = [
-        "superseded by a redo" if sup else why for why, sup in zip(res.reasons, sess.superseded, strict=True)
-    ]
     columns = ReadingColumns(
-        tuple(sess.labels), sess.t, azimuth, res.residuals, res.studentized, res.used, tuple(reasons)
+        tuple(sess.labels), sess.t, azimuth, res.residuals, res.studentized, res.used, tuple(res.reasons)
     )
     constant = series.vr is None and len(np.unique(np.round(sess.t))) > 1
     warnings = (
@@ -428,7 +428,7 @@ def build_result(
     )
     return EvaluationResult(
         session=sess,
-        solve=replace(res, reasons=reasons),
+        solve=res,
         absolute=absolute,
         instrument=instrument,
         columns=columns,
