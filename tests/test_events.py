@@ -72,11 +72,11 @@ def test_schema_names_the_place_key_and_fix():
     assert sch.load({"n": 3}, "x.yaml") == {"n": 3, "f": 50000.0, "mode": "fast"}
     cases = [
         ([], "x.yaml: row 2: must be a mapping like {n: 3}"),
-        ({"n": 3, "colour": 1}, "x.yaml: row 2: unknown keys ['colour']"),
+        ({"n": 3, "colour": 1}, "x.yaml: row 2: unknown key 'colour'"),
         ({}, "x.yaml: row 2: 'n' is missing"),
         ({"n": True}, "x.yaml: row 2: n must be a whole number, not True"),
         ({"n": 3, "f": 2e5}, "x.yaml: row 2: f = 200000 nT is out of range (0 to 100000)"),
-        ({"n": 3, "f": float("nan")}, "x.yaml: row 2: f must be a number (nT), not nan"),
+        ({"n": 3, "f": float("nan")}, "x.yaml: row 2: f must be a finite number (nT), not nan"),
         ({"n": 3, "mode": "x" * 500}, "x.yaml: row 2: mode must be 'fast' or 'slow', not 'xxxx"),
     ]
     for data, message in cases:

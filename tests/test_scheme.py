@@ -179,7 +179,7 @@ def test_custom_yaml(tmp_path):
         ("positions:\n  - {label: A, v: 90, toward: UP}\n", "position 1: toward"),
         ("positions:\n  - {label: A, v: 400, toward: E}\n", "position 1: v = 400"),
         ("positions:\n  - {label: A, v: 90 - alpha, toward: E}\n", "no alpha"),
-        ("positions:\n  - {label: A, v: 90, toward: E, colour: red}\n", "unknown keys"),
+        ("positions:\n  - {label: A, v: 90, toward: E, colour: red}\n", "unknown key .colour."),
         ("positions:\n  - {label: A, v: 90, toward: E, face: R}\n", "does not match"),
         ("foo: [\n", "line"),
     ],
@@ -217,7 +217,7 @@ def test_scalar_form_agrees():
         ("alpha: 120\npositions:\n  - {label: A, v: 90, toward: E}\n", "alpha = 120 deg is out of range"),
         (
             "positions:\n  - {label: A, v: 90, toward: E, optional: maybe}\n",
-            "position 1: optional must be true",
+            "position 1: optional = .maybe. must be true or false",
         ),
         ("positions:\n  - {label: A, v: 90}\n", "position 1: toward .* is missing"),
         ("positions:\n  - {label: A, adjust: sideways, toward: E}\n", "adjust must be 'hz' or 'v'"),

@@ -81,7 +81,7 @@ def test_bad_top_level_input_is_named(change, words):
     [
         ("v", 400.0, ["reading 2", "v = 400.0 is out of range 0 .. 360 deg"]),
         ("hz", "abc", ["reading 2", "hz"]),
-        ("s", "nan", ["reading 2", "not a finite"]),
+        ("s", "nan", ["reading 2", "s must be a finite number (nT)"]),
         ("time", "yesterday", ["reading 2", "not ISO 8601"]),
         ("time", "2018-08-29T07:00:00Z", ["reading 2", "times out of order"]),
         ("face", "up", ["reading 2", "'left' or 'right'"]),

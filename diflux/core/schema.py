@@ -4,8 +4,13 @@ A :class:`Schema` lists its :class:`Key` s, each with a parser (a function from 
 the checked one, raising :class:`Invalid` with what is wrong) and a default; :meth:`Schema.load`
 refuses a value that is not a mapping and unknown keys, and raises one
 :class:`~diflux.errors.InputError` naming the file (``source``), the place (``where``, e.g.
-``position 3``), the key and the fix.  Parsers for the common cases: :func:`number`,
-:func:`integer`, :func:`text`, :func:`choice`, :func:`flag`, :func:`optional`, :func:`listof`.
+``position 3``), the key and the fix (an unknown key with the known one it resembles).
+Parsers for the common cases: :func:`number` (with its unit and range), :func:`integer`,
+:func:`text`, :func:`choice`, :func:`flag`, :func:`angle` (a circle reading in deg, gon or
+D°M'S"), :func:`converted` (any conversion that raises ValueError, e.g. an ISO 8601 time),
+:func:`listof`, :func:`raw_list` and :func:`anything`; a key whose default is :data:`OMIT` is left
+out of the result when it is not given.  Checks that tie several keys together (the face
+against the vertical circle, times in order) stay with the loader that knows them.
 
 :class:`Section` is the same layer for the nested YAML profiles (station register, instruments,
 register maps, simulator): a cursor on one mapping whose typed getters (:meth:`Section.text`,
@@ -19,17 +24,22 @@ the observatory (units, ranges) -- a few parsers here do that in ~100 lines with
 
 from __future__ import annotations
 
+import difflib
+import functools
 import math
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from diflux.errors import InputError
+from diflux.core.angles import FULL_CIRCLE, TO_DEG, to_degrees
+from diflux.errors import InputError, clip
 
 Parser = Callable[[Any], Any]
 
 #: Marks a key without a default (it must be given).
 REQUIRED: Any = object()
+#: Marks a key left out of :meth:`Schema.load`'s result when it is not given (no default).
+OMIT: Any = object()
 
 
 class Invalid(ValueError):
@@ -54,31 +64,49 @@ class Schema:
     example: str = ""
     open: bool = False  # other keys are allowed (and ignored), e.g. those of newer versions
 
-    @property
-    def names(self) -> set[str]:
+    @functools.cached_property
+    def names(self) -> frozenset[str]:
         """The known keys."""
-        return {k.name for k in self.keys}
+        return frozenset(k.name for k in self.keys)
 
     def load(self, data: Any, source: str | None, where: str | None = None) -> dict[str, Any]:
-        """The checked values of ``data`` by key (defaults filled in); one InputError otherwise."""
-        if not isinstance(data, dict):
+        """The checked values of ``data`` by key (defaults filled in); one InputError otherwise.
+
+        A key given as None counts as not given."""
+        if not isinstance(data, Mapping):
             like = f" like {self.example}" if self.example else ""
-            raise InputError(f"must be a mapping{like}", source, where)
-        unknown = set(data) - self.names
-        if unknown and not self.open:
-            raise InputError(f"unknown keys {sorted(map(str, unknown))}", source, where)
+            raise InputError(f"must be a mapping{like}, not {_short(data)}", source, where)
+        if not self.open and not self.names.issuperset(data):
+            raise InputError(unknown_keys(set(data) - self.names, self.names), source, where)
         out: dict[str, Any] = {}
-        for key in self.keys:
-            if key.name not in data or data[key.name] is None:
-                if key.default is REQUIRED:
-                    raise InputError(key.missing or f"{key.name!r} is missing", source, where)
-                out[key.name] = key.default
+        get = data.get
+        for name, parse, default, missing in self._plan:
+            value = get(name)
+            if value is None:
+                if default is REQUIRED:
+                    raise InputError(missing or f"{name!r} is missing", source, where)
+                if default is not OMIT:
+                    out[name] = default
                 continue
             try:
-                out[key.name] = key.parse(data[key.name])
+                out[name] = parse(value)
             except Invalid as err:
                 raise InputError(str(err), source, where) from None
         return out
+
+    @functools.cached_property
+    def _plan(self) -> tuple[tuple[str, Parser, Any, str], ...]:
+        return tuple((k.name, k.parse, k.default, k.missing) for k in self.keys)
+
+
+def unknown_keys(unknown: Iterable[Any], known: Iterable[str]) -> str:
+    """The message for keys not in ``known``: their names, and the known key that the first
+    resembles (``unknown key 'readingz' (did you mean 'readings'?)``)."""
+    names = sorted(map(str, unknown))
+    listed = ", ".join(clip(n) for n in names[:5]) + (", ..." if len(names) > 5 else "")
+    close = difflib.get_close_matches(names[0], sorted(known), n=1)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    return f"unknown key{'s' if len(names) > 1 else ''} {listed}{hint}"
 
 
 _ANY: Any = ...  # marks a Section getter without a default (the key must be given)
@@ -203,15 +231,83 @@ def _short(value: Any) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
-def number(name: str, lo: float = -math.inf, hi: float = math.inf, unit: str = "") -> Parser:
-    """A finite number within [lo, hi] (``unit`` named in the message)."""
+def number(
+    name: str, lo: float = -math.inf, hi: float = math.inf, unit: str = "", *, text_ok: bool = False
+) -> Parser:
+    """A finite number within [lo, hi] (``unit`` named in the message); with ``text_ok`` also
+    a number written as text (``"1.5"``, as a YAML file may quote it)."""
+    in_unit = f" ({unit})" if unit else ""
 
     def parse(v: Any) -> float:
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-            raise Invalid(f"{name} must be a number{f' ({unit})' if unit else ''}, not {_short(v)}")
-        if not lo <= v <= hi:
-            raise Invalid(f"{name} = {v:g}{f' {unit}' if unit else ''} is out of range ({lo:g} to {hi:g})")
-        return float(v)
+        if type(v) is float or type(v) is int:  # the common case first
+            x = v
+        elif (
+            isinstance(v, bool)
+            or not isinstance(v, int | float | str)
+            or (isinstance(v, str) and not text_ok)
+        ):
+            raise Invalid(f"{name} must be a number{in_unit}, not {_short(v)}")
+        else:
+            try:
+                x = float(v)
+            except (ValueError, OverflowError):
+                raise Invalid(f"{name} must be a number{in_unit}, not {_short(v)}") from None
+        if not math.isfinite(x):
+            raise Invalid(f"{name} must be a finite number{in_unit}, not {_short(v)}")
+        if not lo <= x <= hi:
+            raise Invalid(f"{name} = {x:g}{f' {unit}' if unit else ''} is out of range ({lo:g} to {hi:g})")
+        return float(x)
+
+    return parse
+
+
+def angle(name: str, unit: str) -> Parser:
+    """A circle reading in ``unit`` (deg, gon or dms: D°M'S" text or decimal degrees) as
+    degrees, within the full circle of its unit (0 to 360 deg, 0 to 400 gon)."""
+    full, factor = FULL_CIRCLE[unit], TO_DEG[unit]
+    shown = "gon" if unit == "gon" else "deg"
+
+    def parse(v: Any) -> float:
+        if (type(v) is float or type(v) is int) and 0 <= v <= full:  # the common case first
+            return v * factor
+        if isinstance(v, bool) or v is None or isinstance(v, list | dict):
+            raise Invalid(f"{name} = {clip(v)} is not an angle")
+        try:
+            deg = to_degrees(v, unit)
+        except ValueError as e:
+            raise Invalid(f"{name}: {e}") from None
+        if not 0 <= deg / factor <= full:
+            raise Invalid(f"{name} = {clip(v)} is out of range 0 .. {full:g} {shown}")
+        return deg
+
+    return parse
+
+
+def converted(name: str, convert: Callable[[Any], Any], expected: str) -> Parser:
+    """``convert(value)``; its ValueError becomes ``<name> <value> is not <expected>`` (e.g.
+    ``time 'yesterday' is not ISO 8601 (e.g. 2018-08-29T07:42:00Z)``)."""
+
+    def parse(v: Any) -> Any:
+        try:
+            return convert(v)
+        except (ValueError, TypeError, OverflowError):
+            raise Invalid(f"{name} {clip(v)} is not {expected}") from None
+
+    return parse
+
+
+def anything(v: Any) -> Any:
+    """Any value, unchecked (free text, notes and mappings for other tools)."""
+    return v
+
+
+def raw_list(name: str) -> Parser:
+    """A non-empty list, its items unchecked (the caller checks each and names it)."""
+
+    def parse(v: Any) -> list[Any]:
+        if type(v) is not list or not v:
+            raise Invalid(f"{name!r} must be a non-empty list")
+        return v
 
     return parse
 
@@ -250,7 +346,9 @@ def choice(name: str, options: Iterable[str]) -> Parser:
     def parse(v: Any) -> str:
         s = str(v)
         if s not in opts:
-            listed = " or ".join(repr(o) for o in opts)
+            listed = " or ".join(
+                [", ".join(map(repr, opts[:-1])), repr(opts[-1])] if len(opts) > 1 else map(repr, opts)
+            )
             raise Invalid(f"{name} must be {listed}, not {_short(v)}")
         return s
 
@@ -262,7 +360,7 @@ def flag(name: str) -> Parser:
 
     def parse(v: Any) -> bool:
         if not isinstance(v, bool):
-            raise Invalid(f"{name} must be true or false, not {_short(v)}")
+            raise Invalid(f"{name} = {_short(v)} must be true or false")
         return v
 
     return parse
@@ -280,17 +378,23 @@ def listof(name: str, item: Callable[[Any, int], Any], *, non_empty: bool = True
 
 
 __all__ = [
+    "OMIT",
     "REQUIRED",
     "Invalid",
     "Key",
     "Schema",
     "Section",
+    "angle",
+    "anything",
     "choice",
+    "converted",
     "finite_number",
     "flag",
     "integer",
     "listof",
-    "show",
     "number",
+    "raw_list",
+    "show",
     "text",
+    "unknown_keys",
 ]

@@ -8,7 +8,6 @@ circle readings in degrees, fluxgate and field values in nT.  Every problem rais
 
 from __future__ import annotations
 
-import difflib
 import itertools
 import json
 import math
@@ -22,9 +21,11 @@ from typing import Any
 import numpy as np
 import yaml
 
-from diflux.core.angles import FULL_CIRCLE, TO_DEG, to_degrees
+from diflux.core import schema
+from diflux.core.angles import FULL_CIRCLE, TO_DEG
 from diflux.core.expected import Station
 from diflux.core.time import ISO_EXAMPLE, format_iso, parse_seconds, seconds_from_iso_array
+from diflux.core.vocabulary import Orientation
 from diflux.errors import InputError, clip
 from diflux.io.atomic import atomic_write_text
 from diflux.io.loader import load_file
@@ -57,14 +58,6 @@ TOP_KEYS = {
     "meta": "free mapping for other tools",
 }
 READING_KEYS = {"time", "hz", "v", "s", "label", "meridian", "face", "superseded", "s_std", "note"}
-MARK_READING_KEYS = {"hz", "v", "face", "time", "label"}
-STATION_KEYS = {"code", "name", "latitude", "longitude", "elevation"}
-EVAL_KEYS = {
-    "keep_all",
-    "outlier_threshold",
-    "min_outlier_nT",
-    "fluxgate_scale",
-}  # outlier_threshold: level alpha
 #: evaluation.fluxgate_scale: estimate the fluxgate's scale factor when the readings span S values
 #: (auto), always (estimate) or never (fixed at the nominal 1)
 FLUXGATE_SCALE_MODES = ("auto", "fixed", "estimate")
@@ -117,81 +110,167 @@ class Session:
         return len(self.t)
 
 
-# --------------------------------------------------------------------------- helpers
-
-
-def _fail(src: str, where: str | None, msg: str) -> InputError:
-    return InputError(msg, source=src, where=where)
-
-
-def _unknown(keys, allowed, src, where):
-    for k in keys:
-        if k not in allowed:
-            close = difflib.get_close_matches(str(k), list(allowed), n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise _fail(src, where, f"unknown key {clip(k)}{hint}")
-
+# --------------------------------------------------------------------------- the keys (diflux.core.schema)
 
 #: seconds to ISO 8601 UTC text: the one formatter of :mod:`diflux.core.time` (kept under its old name)
 format_time = format_iso
+R, OMIT, raw = schema.REQUIRED, schema.OMIT, schema.anything
+
+
+def _time(name: str) -> schema.Parser:
+    return schema.converted(name, parse_seconds, f"ISO 8601 (e.g. {ISO_EXAMPLE})")
 
 
 def parse_time(value: Any, src: str, where: str) -> float:
     """ISO 8601 time (string or YAML datetime) to POSIX seconds, UTC (:mod:`diflux.core.time`);
     a bad one raises InputError naming the file and the key."""
     try:
-        return parse_seconds(value)
-    except ValueError:
-        raise _fail(src, where, f"time {clip(value)} is not ISO 8601 (e.g. {ISO_EXAMPLE})") from None
+        return _time("time")(value)
+    except schema.Invalid as err:
+        raise InputError(str(err), source=src, where=where) from None
 
 
-def _number(value: Any, src: str, where: str, what: str, lo=-math.inf, hi=math.inf) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
-        raise _fail(src, where, f"{what} = {clip(value)} is not a number")
-    try:
-        x = float(value)
-    except (ValueError, OverflowError):
-        raise _fail(src, where, f"{what} = {clip(value)} is not a number") from None
-    if not math.isfinite(x):
-        raise _fail(src, where, f"{what} = {clip(value)} is not a finite number")
-    if not lo <= x <= hi:
-        raise _fail(src, where, f"{what} = {clip(value)} is out of range {lo:g} .. {hi:g}")
-    return x
+def _sign(v: Any) -> int:
+    if isinstance(v, bool) or v not in (1, -1):
+        raise schema.Invalid(f"sensor_sign = {clip(v)} must be +1 or -1")
+    return int(v)
 
 
-def _angle(value: Any, unit: str, src: str, where: str, what: str, circle: bool = True) -> float:
-    """An angle in the session's unit to degrees, checked against the circle's range."""
-    if isinstance(value, bool) or value is None or isinstance(value, (list, dict)):
-        raise _fail(src, where, f"{what} = {clip(value)} is not an angle")
-    try:
-        deg = to_degrees(value, unit)
-    except ValueError as e:
-        raise _fail(src, where, f"{what}: {e}") from None
-    if circle:
-        full = FULL_CIRCLE[unit]
-        raw = deg / (0.9 if unit == "gon" else 1.0)
-        if not 0 <= raw <= full:
-            u = "gon" if unit == "gon" else "deg"
-            raise _fail(src, where, f"{what} = {clip(value)} is out of range 0 .. {full:g} {u}")
-    return deg
+def _format(v: Any) -> str:
+    if v != FORMAT:
+        raise schema.Invalid(f"format {clip(v)} is not supported (this is diflux reading {FORMAT!r})")
+    return v
 
 
-def _flag(value: Any, src: str, where: str | None, what: str) -> bool:
-    if not isinstance(value, bool):
-        raise _fail(src, where, f"{what} = {clip(value)} must be true or false")
-    return value
+_ORIENTATION = schema.choice("orientation", tuple(Orientation))
 
 
-def _mapping(value: Any, src: str, where: str) -> Mapping:
-    if not isinstance(value, Mapping):
-        raise _fail(src, where, f"expected a mapping, got {type(value).__name__}")
-    return value
+def _orientation(v: Any) -> str:
+    return _ORIENTATION(str(v).upper())
 
 
-def _list(value: Any, src: str, where: str) -> list:
-    if not isinstance(value, list):
-        raise _fail(src, where, f"expected a list, got {type(value).__name__}")
-    return value
+_TOP = schema.Schema(
+    (
+        schema.Key("format", _format, R, f"missing 'format: {FORMAT}'"),
+        schema.Key("angle_unit", schema.choice("angle_unit", tuple(FULL_CIRCLE)), "deg"),
+        schema.Key("sensor_sign", _sign, 1),
+        schema.Key(
+            "readings", schema.raw_list("readings"), R, "no readings: give 'readings: [{time, hz, v, s}]'"
+        ),
+        *(
+            schema.Key(k, raw)
+            for k in TOP_KEYS
+            if k not in {"format", "angle_unit", "sensor_sign", "readings"}
+        ),
+    ),
+    example="{format: ..., readings: [...]}",
+)
+_NT = 1e5  # nT: the largest field component or fluxgate reading taken as plausible
+
+
+def _reading_keys(unit: str) -> schema.Schema:
+    keys = [
+        schema.Key("time", _time("time"), R),
+        schema.Key("hz", schema.angle("hz", unit), R),
+        schema.Key("v", schema.angle("v", unit), R),
+        schema.Key("s", schema.number("s", -_NT, _NT, "nT", text_ok=True), R),
+        schema.Key("meridian", schema.flag("meridian"), False),
+        schema.Key("superseded", schema.flag("superseded"), False),
+        schema.Key("face", schema.choice("face", ("left", "right")), OMIT),
+    ]
+    return schema.Schema((*keys, *(schema.Key(k, raw) for k in READING_KEYS - {k.name for k in keys})))
+
+
+def _mark_keys(unit: str) -> tuple[schema.Schema, schema.Schema]:
+    mark = schema.Schema(
+        (
+            schema.Key(
+                "azimuth",
+                schema.angle("azimuth", unit),
+                R,
+                "missing 'azimuth' (geographic azimuth of the mark)",
+            ),
+            schema.Key("readings", schema.raw_list("mark.readings"), R, "no mark readings"),
+            schema.Key("name", raw),
+        )
+    )
+    reading = schema.Schema(
+        (
+            schema.Key("hz", schema.angle("hz", unit), R),
+            schema.Key("v", schema.angle("v", unit), OMIT),
+            schema.Key("face", schema.choice("face", ("left", "right")), OMIT),
+            schema.Key("time", raw),
+            schema.Key("label", raw),
+        )
+    )
+    return mark, reading
+
+
+#: the keys of a reading, of the mark and of a mark reading, by angle unit
+READING = {u: _reading_keys(u) for u in FULL_CIRCLE}
+MARK = {u: _mark_keys(u) for u in FULL_CIRCLE}
+STATION = schema.Schema(
+    (
+        schema.Key("code", raw, ""),
+        schema.Key("name", raw),
+        schema.Key("latitude", schema.number("latitude", -90, 90, "deg", text_ok=True), OMIT),
+        schema.Key("longitude", schema.number("longitude", -360, 360, "deg", text_ok=True), OMIT),
+        schema.Key("elevation", schema.number("elevation", -1000, 10000, "m", text_ok=True), OMIT),
+    )
+)
+EXPECTED_FIELD = schema.Schema(
+    (
+        schema.Key("D", schema.number("D", -360, 360, "deg", text_ok=True), R, "missing 'D' (degrees)"),
+        schema.Key("I", schema.number("I", -90, 90, "deg", text_ok=True), R, "missing 'I' (degrees)"),
+        schema.Key("F", raw),
+    )
+)
+_F = schema.number("f", 1000, 100000, "nT", text_ok=True)
+FIELD = schema.Schema((schema.Key("f", _F, R, "missing 'f' (nT)"),))
+PILLAR_DIFFERENCE = schema.Schema((schema.Key("f", schema.number("f", -1e4, 1e4, "nT", text_ok=True), 0.0),))
+SCALAR = schema.Schema(
+    (schema.Key("samples", schema.raw_list("scalar.samples"), R, "no samples"), schema.Key("instrument", raw))
+)
+SCALAR_SAMPLE = schema.Schema((schema.Key("time", _time("time"), R), schema.Key("f", _F, R)))
+VARIOMETER = schema.Schema(
+    (
+        schema.Key("orientation", _orientation, "HEZ"),
+        schema.Key("samples", schema.raw_list("variometer.samples"), R, "no samples"),
+        schema.Key("max_gap", schema.number("max_gap", 0, 1e6, "s", text_ok=True)),
+        schema.Key("instrument", raw),
+    )
+)
+VARIOMETER_SAMPLE = {
+    o: schema.Schema(
+        (
+            schema.Key("time", _time("time"), R, f"missing 'time' ({o} variometer)"),
+            *(
+                schema.Key(
+                    k, schema.number(k, -_NT, _NT, "nT", text_ok=True), R, f"missing '{k}' ({o} variometer)"
+                )
+                for k in o.lower()
+            ),
+        )
+    )
+    for o in Orientation
+}
+APRIORI = schema.Schema(
+    (
+        schema.Key("sigma_s", schema.number("sigma_s", 1e-3, 1e4, "nT", text_ok=True), OMIT),
+        schema.Key("delta", schema.number("delta", -5, 5, "deg", text_ok=True), OMIT),
+        schema.Key("sigma_delta", schema.number("sigma_delta", 0, 90, "deg", text_ok=True), OMIT),
+        schema.Key("epsilon", schema.number("epsilon", -5, 5, "deg", text_ok=True), OMIT),
+        schema.Key("sigma_epsilon", schema.number("sigma_epsilon", 0, 90, "deg", text_ok=True), OMIT),
+    )
+)
+EVALUATION = schema.Schema(
+    (
+        schema.Key("keep_all", schema.flag("keep_all"), OMIT),
+        schema.Key("outlier_threshold", schema.number("outlier_threshold", 1e-9, 0.5, text_ok=True), OMIT),
+        schema.Key("min_outlier_nT", schema.number("min_outlier_nT", 0, 1e5, "nT", text_ok=True), OMIT),
+        schema.Key("fluxgate_scale", schema.choice("fluxgate_scale", FLUXGATE_SCALE_MODES), OMIT),
+    )
+)
 
 
 def face_of(v_deg: float) -> str:
@@ -231,7 +310,8 @@ def _times_increasing(t: np.ndarray, src: str, what: str, strict: bool = True) -
         bad = np.nonzero(d <= 0 if strict else d < 0)[0]
         if bad.size:
             i = int(bad[0]) + 1
-            raise _fail(src, f"{what} {i}", f"time is not after that of {what} {i - 1} (times out of order)")
+            msg = f"time is not after that of {what} {i - 1} (times out of order)"
+            raise InputError(msg, source=src, where=f"{what} {i}")
 
 
 # --------------------------------------------------------------------------- main entry
@@ -247,30 +327,19 @@ def load_session(source: Mapping | str | Path, name: str | None = None) -> Sessi
     if isinstance(source, (str, Path)):
         path = Path(source)
         return parse_session(_read_file(path), str(path))
-    return parse_session(_mapping(source, name or "session", None), name or "session")
+    return parse_session(source, name or "session")
 
 
 def parse_session(d: Mapping, src: str = "session") -> Session:
     """Validate the mapping ``d`` of a session; ``src`` names it in messages."""
-    _unknown(d.keys(), TOP_KEYS, src, None)
-    fmt = d.get("format")
-    if fmt is None:
-        raise _fail(src, None, f"missing 'format: {FORMAT}'")
-    if fmt != FORMAT:
-        raise _fail(src, "format", f"{fmt!r} is not supported (this is diflux reading {FORMAT!r})")
-    unit = d.get("angle_unit", "deg")
-    if not isinstance(unit, str) or unit not in FULL_CIRCLE:
-        raise _fail(src, "angle_unit", f"{unit!r} is not one of deg, gon, dms")
-    station = _station(d.get("station"), src)
-    sign = d.get("sensor_sign", 1)
-    if isinstance(sign, bool) or sign not in (1, -1):
-        raise _fail(src, "sensor_sign", f"{sign!r} must be +1 or -1")
-    rd = _readings(d, unit, src)
+    top = _TOP.load(d, src)
+    unit = top["angle_unit"]
+    rd = _readings(top["readings"], unit, src)
     sess = Session(
         source=src,
-        station=station,
+        station=_station(top["station"], src),
         angle_unit=unit,
-        sensor_sign=int(sign),
+        sensor_sign=top["sensor_sign"],
         t=rd.t,
         hz=rd.hz,
         v=rd.v,
@@ -280,26 +349,27 @@ def parse_session(d: Mapping, src: str = "session") -> Session:
         superseded=rd.superseded,
         raw=d,
     )
-    if "mark" in d and d["mark"] is not None:
-        _mark(sess, _mapping(d["mark"], src, "mark"), unit, src)
-    if d.get("expected_field") is not None:
-        sess.expected_field = _expected_field(_mapping(d["expected_field"], src, "expected_field"), src)
-    _total_field(sess, d, src)
-    if d.get("pillar_difference") is not None:
-        pd = _mapping(d["pillar_difference"], src, "pillar_difference")
-        _unknown(pd.keys(), {"f"}, src, "pillar_difference")
-        sess.pillar_difference = _number(pd.get("f", 0.0), src, "pillar_difference", "f (nT)", -1e4, 1e4)
-    if d.get("variometer") is not None:
-        sess.variometer = _variometer(_mapping(d["variometer"], src, "variometer"), src)
-    if d.get("reference_time") is not None:
-        sess.reference_time = parse_time(d["reference_time"], src, "reference_time")
+    if top["mark"] is not None:
+        _mark(sess, top["mark"], unit, src)
+    if top["expected_field"] is not None:
+        ef = EXPECTED_FIELD.load(top["expected_field"], src, "expected_field")
+        sess.expected_field = (ef["D"], ef["I"])
+    _total_field(sess, top, src)
+    if top["pillar_difference"] is not None:
+        sess.pillar_difference = PILLAR_DIFFERENCE.load(top["pillar_difference"], src, "pillar_difference")[
+            "f"
+        ]
+    if top["variometer"] is not None:
+        sess.variometer = _variometer(top["variometer"], src)
+    if top["reference_time"] is not None:
+        sess.reference_time = parse_time(top["reference_time"], src, "reference_time")
     else:
         live = ~rd.superseded
         sess.reference_time = float(rd.t[live][0] if live.any() else rd.t[0])
-    if d.get("apriori") is not None:
-        sess.apriori = _apriori(_mapping(d["apriori"], src, "apriori"), src)
-    if d.get("evaluation") is not None:
-        sess.evaluation = _evaluation(_mapping(d["evaluation"], src, "evaluation"), src)
+    if top["apriori"] is not None:
+        sess.apriori = _apriori(top["apriori"], src)
+    if top["evaluation"] is not None:
+        sess.evaluation = EVALUATION.load(top["evaluation"], src, "evaluation")
     return sess
 
 
@@ -316,43 +386,27 @@ class _Readings:
     labels: list[str]
 
 
-def _readings(d: Mapping, unit: str, src: str) -> _Readings:
-    """Validate the readings one by one (each message names its reading) into arrays."""
-    rows = _list(d.get("readings"), src, "readings") if "readings" in d else None
-    if not rows:
-        raise _fail(src, "readings", "no readings")
+def _readings(rows: list, unit: str, src: str) -> _Readings:
+    """Validate the readings (a non-empty list) one by one (each message names its reading)
+    into arrays; well-formed ones in one vectorised pass."""
     fast = _readings_fast(rows, unit)
     if fast is not None:
         _times_increasing(fast.t, src, "reading", strict=False)
         return fast
+    keys = READING[unit]
     n = len(rows)
-    t = np.empty(n)
-    hz = np.empty(n)
-    v = np.empty(n)
-    s = np.empty(n)
+    t, hz, v, s = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     mer = np.zeros(n, dtype=bool)
     sup = np.zeros(n, dtype=bool)
     labels: list[str] = []
     for i, r in enumerate(rows):
         lab = r.get("label") if isinstance(r, Mapping) else None
         where = f"reading {i}" + (f" ({lab})" if lab else "")
-        r = _mapping(r, src, where)
-        _unknown(r.keys(), READING_KEYS, src, where)
-        for k in ("time", "hz", "v", "s"):
-            if k not in r or r[k] is None:
-                raise _fail(src, where, f"missing '{k}'")
-        t[i] = parse_time(r["time"], src, where)
-        hz[i] = _angle(r["hz"], unit, src, where, "hz")
-        v[i] = _angle(r["v"], unit, src, where, "v")
-        s[i] = _number(r["s"], src, where, "s (nT)", -1e5, 1e5)
-        mer[i] = _flag(r.get("meridian", False), src, where, "meridian")
-        sup[i] = _flag(r.get("superseded", False), src, where, "superseded")
-        if "face" in r:
-            f = r["face"]
-            if f not in ("left", "right"):
-                raise _fail(src, where, f"face {f!r} must be 'left' or 'right'")
-            if face_of(v[i]) != f:
-                raise _fail(src, where, f"face {f!r} does not match v = {r['v']!r}")
+        x = keys.load(r, src, where)
+        t[i], hz[i], v[i], s[i] = x["time"], x["hz"], x["v"], x["s"]
+        mer[i], sup[i] = x["meridian"], x["superseded"]
+        if "face" in x and face_of(v[i]) != x["face"]:
+            raise InputError(f"face {x['face']!r} does not match v = {r['v']!r}", source=src, where=where)
         labels.append(str(lab) if lab is not None else "")
     _times_increasing(t, src, "reading", strict=False)
     return _Readings(t, hz, v, s, mer, sup, labels)
@@ -383,7 +437,7 @@ def _readings_fast(rows: list, unit: str) -> _Readings | None:
     circ = np.array([hz_raw, v_raw], dtype=float)
     s = np.array(s_raw, dtype=float)
     full = FULL_CIRCLE[unit]
-    if not (np.all((circ >= 0) & (circ <= full)) and np.all(np.abs(s) <= 1e5) and np.all(np.isfinite(s))):
+    if not (np.all((circ >= 0) & (circ <= full)) and np.all(np.abs(s) <= _NT) and np.all(np.isfinite(s))):
         return None
     circ *= TO_DEG[unit]
     faces = [(i, r["face"]) for i, r in enumerate(rows) if "face" in r]
@@ -394,136 +448,71 @@ def _readings_fast(rows: list, unit: str) -> _Readings | None:
     return _Readings(t, circ[0], circ[1], s, np.array(mer, dtype=bool), np.array(sup, dtype=bool), labels)
 
 
-def _expected_field(ef: Mapping, src: str) -> tuple[float, float]:
-    """(D, I) degrees of the session's expected field."""
-    _unknown(ef.keys(), {"D", "I", "F"}, src, "expected_field")
-    for k in ("D", "I"):
-        if k not in ef:
-            raise _fail(src, "expected_field", f"missing '{k}' (degrees)")
-    return (
-        _number(ef["D"], src, "expected_field", "D (deg)", -360, 360),
-        _number(ef["I"], src, "expected_field", "I (deg)", -90, 90),
-    )
-
-
-def _total_field(sess: Session, d: Mapping, src: str) -> None:
+def _total_field(sess: Session, top: Mapping, src: str) -> None:
     """The constant F (``field``) and the scalar samples (``scalar``) into ``sess``; one is needed."""
-    if d.get("field") is not None:
-        fd = _mapping(d["field"], src, "field")
-        _unknown(fd.keys(), {"f"}, src, "field")
-        if "f" not in fd:
-            raise _fail(src, "field", "missing 'f' (nT)")
-        sess.field_f = _number(fd["f"], src, "field", "f (nT)", 1000, 100000)
-
-    if d.get("scalar") is not None:
-        sc = _mapping(d["scalar"], src, "scalar")
-        _unknown(sc.keys(), {"samples", "instrument"}, src, "scalar")
-        samples = _list(sc.get("samples"), src, "scalar.samples")
-        if not samples:
-            raise _fail(src, "scalar.samples", "no samples")
+    if top["field"] is not None:
+        sess.field_f = FIELD.load(top["field"], src, "field")["f"]
+    if top["scalar"] is not None:
+        samples = SCALAR.load(top["scalar"], src, "scalar")["samples"]
         fast = _samples_fast(samples, ("f",), 1000, 100000)
         if fast is not None:
             st, sf = fast[0], fast[1][:, 0]
-        else:
-            st = np.empty(len(samples))
-            sf = np.empty(len(samples))
-            for j, smp in enumerate(samples):
-                w = f"scalar sample {j}"
-                smp = _mapping(smp, src, w)
-                _unknown(smp.keys(), {"time", "f"}, src, w)
-                if "time" not in smp or "f" not in smp:
-                    raise _fail(src, w, "needs 'time' and 'f'")
-                st[j] = parse_time(smp["time"], src, w)
-                sf[j] = _number(smp["f"], src, w, "f (nT)", 1000, 100000)
+        else:  # one at a time, to name the bad sample
+            rows = [SCALAR_SAMPLE.load(smp, src, f"scalar sample {j}") for j, smp in enumerate(samples)]
+            st = np.array([r["time"] for r in rows], dtype=float)
+            sf = np.array([r["f"] for r in rows], dtype=float)
         _times_increasing(st, src, "scalar sample")
         sess.scalar_t, sess.scalar_f = st, sf
-
     if sess.field_f is None and sess.scalar_f is None:
-        raise _fail(src, None, "no total field: give 'field: {f: ...}' or 'scalar: {samples: ...}'")
+        raise InputError("no total field: give 'field: {f: ...}' or 'scalar: {samples: ...}'", source=src)
 
 
-def _apriori(ap: Mapping, src: str) -> dict[str, float]:
-    """A-priori collimation (deg) and sigma_S (nT)."""
-    _unknown(ap.keys(), {"delta", "sigma_delta", "epsilon", "sigma_epsilon", "sigma_s"}, src, "apriori")
-    out: dict[str, float] = {}
-    if ap.get("sigma_s") is not None:
-        out["sigma_s"] = _number(ap["sigma_s"], src, "apriori", "sigma_s (nT)", 1e-3, 1e4)
+def _apriori(value: Any, src: str) -> dict[str, float]:
+    """A-priori collimation (deg) and sigma_S (nT); each angle goes with its sigma."""
+    out = APRIORI.load(value, src, "apriori")
     for k in ("delta", "epsilon"):
         sk = f"sigma_{k}"
-        if (k in ap) != (sk in ap):
-            raise _fail(src, "apriori", f"'{k}' and '{sk}' go together (degrees)")
-        if k in ap:
-            out[k] = _number(ap[k], src, "apriori", f"{k} (deg)", -5, 5)
-            out[sk] = _number(ap[sk], src, "apriori", f"{sk} (deg)", 0, 90)
-            if out[sk] <= 0:
-                raise _fail(src, "apriori", f"{sk} must be positive")
+        if (k in out) != (sk in out):
+            raise InputError(f"'{k}' and '{sk}' go together (degrees)", source=src, where="apriori")
+        if out.get(sk, 1.0) <= 0:
+            raise InputError(f"{sk} must be positive", source=src, where="apriori")
     return out
 
 
-def _evaluation(ev: Mapping, src: str) -> dict[str, Any]:
-    """The evaluation options: keep_all, outlier_threshold (alpha), min_outlier_nT, fluxgate_scale."""
-    _unknown(ev.keys(), EVAL_KEYS, src, "evaluation")
-    out_ev: dict[str, Any] = {}
-    if "keep_all" in ev:
-        out_ev["keep_all"] = _flag(ev["keep_all"], src, "evaluation", "keep_all")
-    if "outlier_threshold" in ev:
-        a = _number(ev["outlier_threshold"], src, "evaluation", "outlier_threshold", 1e-9, 0.5)
-        out_ev["outlier_threshold"] = a
-    if "min_outlier_nT" in ev:
-        out_ev["min_outlier_nT"] = _number(ev["min_outlier_nT"], src, "evaluation", "min_outlier_nT", 0, 1e5)
-    if "fluxgate_scale" in ev:
-        mode = ev["fluxgate_scale"]
-        if mode not in FLUXGATE_SCALE_MODES:
-            raise _fail(src, "evaluation", f"fluxgate_scale = {mode!r} must be one of auto, fixed, estimate")
-        out_ev["fluxgate_scale"] = mode
-    return out_ev
-
-
 def _station(value: Any, src: str) -> Station:
+    """The session's station: none, a code, or a mapping with the coordinates (deg, m)."""
     if value is None:
         return Station()
     if isinstance(value, str):
         return Station(code=check_station_code(value, src))
-    st = _mapping(value, src, "station")
-    _unknown(st.keys(), STATION_KEYS, src, "station")
-    out = Station(code=check_station_code(st.get("code", ""), src, "station.code"))
-    if st.get("latitude") is not None:
-        out.latitude = _number(st["latitude"], src, "station", "latitude", -90, 90)
-    if st.get("longitude") is not None:
-        out.longitude = _number(st["longitude"], src, "station", "longitude", -360, 360)
-    if st.get("elevation") is not None:
-        out.elevation = _number(st["elevation"], src, "station", "elevation (m)", -1000, 10000)
-    return out
+    st = STATION.load(value, src, "station")
+    code = check_station_code(st.pop("code"), src, "station.code")
+    st.pop("name")
+    return Station(code=code, **st)
 
 
-def _mark(sess: Session, mk: Mapping, unit: str, src: str) -> None:
-    _unknown(mk.keys(), {"azimuth", "readings", "name"}, src, "mark")
-    if "azimuth" not in mk:
-        raise _fail(src, "mark", "missing 'azimuth' (geographic azimuth of the mark)")
-    sess.mark_azimuth = _angle(mk["azimuth"], unit, src, "mark", "azimuth")
-    rows = _list(mk.get("readings"), src, "mark.readings")
-    if not rows:
-        raise _fail(src, "mark.readings", "no mark readings")
+def _mark(sess: Session, value: Any, unit: str, src: str) -> None:
+    """The mark's azimuth and its readings, reduced to face left: their mean and spread (deg)."""
+    mark_keys, reading_keys = MARK[unit]
+    mk = mark_keys.load(value, src, "mark")
+    sess.mark_azimuth = mk["azimuth"]
     lefts = []
-    for j, r in enumerate(rows):
+    for j, r in enumerate(mk["readings"]):
         w = f"mark reading {j}"
-        r = _mapping(r, src, w)
-        _unknown(r.keys(), MARK_READING_KEYS, src, w)
-        if "hz" not in r:
-            raise _fail(src, w, "missing 'hz'")
-        h = _angle(r["hz"], unit, src, w, "hz")
-        if "v" in r:
-            vm = _angle(r["v"], unit, src, w, "v")
-            if abs(math.sin(math.radians(vm))) < 1e-6:
-                raise _fail(src, w, f"v = {r['v']!r} points to the zenith or nadir: the face is undefined")
-            face = face_of(vm)
-            if "face" in r and r["face"] != face:
-                raise _fail(src, w, f"face {r['face']!r} does not match v = {r['v']!r}")
-        elif r.get("face") in ("left", "right"):
-            face = r["face"]
+        x = reading_keys.load(r, src, w)
+        if "v" in x:
+            if abs(math.sin(math.radians(x["v"]))) < 1e-6:
+                msg = f"v = {r['v']!r} points to the zenith or nadir: the face is undefined"
+                raise InputError(msg, source=src, where=w)
+            face = face_of(x["v"])
+            if x.get("face", face) != face:
+                raise InputError(f"face {x['face']!r} does not match v = {r['v']!r}", source=src, where=w)
+        elif "face" in x:
+            face = x["face"]
         else:
-            raise _fail(src, w, "the face is missing: give 'v' (vertical circle) or 'face: left|right'")
-        lefts.append(h - 180.0 if face == "right" else h)
+            msg = "the face is missing: give 'v' (vertical circle) or 'face: left|right'"
+            raise InputError(msg, source=src, where=w)
+        lefts.append(x["hz"] - 180.0 if face == "right" else x["hz"])
     a = np.radians(lefts)
     mean = math.degrees(math.atan2(np.sin(a).mean(), np.cos(a).mean())) % 360.0
     dev = (np.asarray(lefts) - mean + 180.0) % 360.0 - 180.0
@@ -557,40 +546,21 @@ def _samples_fast(
     return t, vals
 
 
-def _variometer(vm: Mapping, src: str) -> Variometer:
-    _unknown(vm.keys(), {"orientation", "samples", "max_gap", "instrument"}, src, "variometer")
-    orient = str(vm.get("orientation", "HEZ")).upper()
-    if orient not in ("HEZ", "XYZ"):
-        raise _fail(src, "variometer.orientation", f"{orient!r} must be HEZ or XYZ")
-    keys = ("h", "e", "z") if orient == "HEZ" else ("x", "y", "z")
-    samples = _list(vm.get("samples"), src, "variometer.samples")
-    if not samples:
-        raise _fail(src, "variometer.samples", "no samples")
-    fast = _samples_fast(samples, keys, -1e5, 1e5)
+def _variometer(value: Any, src: str) -> Variometer:
+    """The variometer's samples (s, nT) in its orientation, HEZ or XYZ."""
+    vm = VARIOMETER.load(value, src, "variometer")
+    orient, samples = vm["orientation"], vm["samples"]
+    keys = tuple(orient.lower())
+    fast = _samples_fast(samples, keys, -_NT, _NT)
     if fast is not None:
         t, comp = fast
     else:  # one at a time, to name the bad sample
-        m = len(samples)
-        t = np.empty(m)
-        comp = np.empty((m, 3))
-        for j, smp in enumerate(samples):
-            w = f"variometer sample {j}"
-            smp = _mapping(smp, src, w)
-            _unknown(smp.keys(), {"time", *keys}, src, w)
-            for k in ("time", *keys):
-                if k not in smp:
-                    raise _fail(src, w, f"missing '{k}' ({orient} variometer)")
-            t[j] = parse_time(smp["time"], src, w)
-            for c, k in enumerate(keys):
-                comp[j, c] = _number(smp[k], src, w, f"{k} (nT)", -1e5, 1e5)
+        sample_keys = VARIOMETER_SAMPLE[orient]
+        rows = [sample_keys.load(smp, src, f"variometer sample {j}") for j, smp in enumerate(samples)]
+        t = np.array([r["time"] for r in rows], dtype=float)
+        comp = np.array([[r[k] for k in keys] for r in rows], dtype=float).reshape(len(rows), 3)
     _times_increasing(t, src, "variometer sample")
-    gap = vm.get("max_gap")
-    return Variometer(
-        orientation=orient,
-        t=t,
-        comp=comp,
-        max_gap=None if gap is None else _number(gap, src, "variometer", "max_gap (s)", 0, 1e6),
-    )
+    return Variometer(orientation=orient, t=t, comp=comp, max_gap=vm["max_gap"])
 
 
 def dump_session(mapping: Mapping, path: str | Path) -> None:
