@@ -120,8 +120,8 @@ def test_typed_results_give_the_sets_the_table_rows_give():
     batch --blv) reduce the real USGS sets alike, with and without a register."""
     from diflux import evaluate
     from diflux.archive.baseline import sets_from_results, sets_from_rows
+    from diflux.evaluation.tables import result_row
     from diflux.io.loader import load_file
-    from diflux.io.results_csv import result_row
 
     paths = sorted((DATA / "usgs").glob("DED-*.session.json"))
     if not paths:
@@ -130,7 +130,7 @@ def test_typed_results_give_the_sets_the_table_rows_give():
     reg, _ = register_for(["DED"])
     for register in (None, reg):
         typed = sets_from_results(triples, register)
-        rows = sets_from_rows([result_row(src, r.as_dict(), session=s) for src, r, s in triples], register)
+        rows = sets_from_rows([result_row(src, r, session=s) for src, r, s in triples], register)
         assert len(typed) == len(rows) == len(paths)
         for a, b in zip(typed, rows, strict=True):
             key = (a.time, a.source, a.station, a.orientation)

@@ -14,13 +14,14 @@ from diflux.io.blv import (
     BlvObserved,
     adopt_linear,
     blv_from_results,
+    blv_sets,
     format_blv,
     parse_blv,
 )
 
 
 def _results():
-    """Two result mappings shaped like EvaluationResult.as_dict() (HEZ base values)."""
+    """Three set summaries as a batch keeps them (JSON; HEZ base values), one of 2017."""
     return [
         {
             "reference_time": "2018-08-29T07:42:00Z",
@@ -44,7 +45,7 @@ def _results():
 
 
 def test_writer_layout_and_round_trip():
-    blv = blv_from_results(_results(), "WIC", year=2018)
+    blv = blv_from_results(blv_sets(_results()), "WIC", year=2018)
     text = format_blv(blv)
     lines = text.split("\r\n")
     assert lines[0] == "HDZF 21033 48624 WIC 2018"
@@ -126,7 +127,7 @@ def test_bad_input_names_file_and_line(text, message):
 
 def test_from_results_needs_base_values_and_one_orientation():
     with pytest.raises(InputError, match="base values"):
-        blv_from_results([{"reference_time": "2018-01-01T00:00:00Z"}], "WIC")
+        blv_from_results(blv_sets([{"reference_time": "2018-01-01T00:00:00Z"}]), "WIC")
     mixed = _results()[:1] + [
         {
             "reference_time": "2018-05-01T00:00:00Z",
@@ -134,7 +135,7 @@ def test_from_results_needs_base_values_and_one_orientation():
         }
     ]
     with pytest.raises(InputError, match="mixed"):
-        blv_from_results(mixed, "WIC")
+        blv_from_results(blv_sets(mixed), "WIC")
 
 
 def test_xyz_and_no_adoption():
@@ -146,7 +147,7 @@ def test_xyz_and_no_adoption():
             "baseline": {"orientation": "XYZ", "X": 10.0, "Y": -5.5, "Z": 1.25},
         }
     ]
-    b = parse_blv(format_blv(blv_from_results(res, "ngk", adopt="none")), "x")
+    b = parse_blv(format_blv(blv_from_results(blv_sets(res), "ngk", adopt="none")), "x")
     assert b.components == "XYZF" and b.station == "NGK"
     assert (b.observed[0].a, b.observed[0].b) == (10.0, -5.5)
     assert all(math.isnan(a.a) for a in b.adopted)

@@ -12,7 +12,7 @@ import re
 from pathlib import Path
 
 from diflux.io.atomic import atomic_write_text
-from diflux.io.blv import blv_from_results, write_blv
+from diflux.io.blv import blv_from_results, blv_sets, write_blv
 from diflux.io.outpath import check_output_file, check_station_code, contained
 
 __all__ = ["blv_name", "blv_groups", "write_blvs", "write_plots"]
@@ -80,7 +80,7 @@ def write_blvs(
     notes: list[str] = []
     for name, code, y, group in planned:
         if method == "linear":
-            blv = blv_from_results(group, code, year=y)
+            blv = blv_from_results(blv_sets(group), code, year=y)
         else:
             of_station = [r for (c, _), g in groups.items() if c == code for r in g]
             blv = _adopted(of_station, code, y, method, register, notes)

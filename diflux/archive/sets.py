@@ -16,10 +16,11 @@ from diflux.errors import DifluxError, InputError, clip
 from diflux.evaluation.evaluate import evaluate
 from diflux.evaluation.legacy import magpy_to_session, read_usgs_json, read_xlsm
 from diflux.evaluation.results import EvaluationResult
+from diflux.evaluation.tables import result_row
 from diflux.io.detect import detect_di_format
 from diflux.io.loader import load_file
 from diflux.io.magpy_di import read_magpy_di
-from diflux.io.results_csv import error_row, result_row
+from diflux.io.results_csv import error_row
 from diflux.io.series import parse_time
 
 from .combine import combine_sessions
@@ -141,16 +142,14 @@ def _outcome(
 ) -> Outcome:
     """The table row and the summary of one evaluated set; ``notes`` go before its warnings.
 
-    Both are JSON (the results table and the resume file): the result's ``--json`` mapping is
-    made here, once, at that edge."""
-    res = result.as_dict()
-    res["warnings"] = list(dict.fromkeys(notes)) + res["warnings"]
-    row = result_row(source, res, set_name, session=session)
+    Both are JSON (the results table and the resume file): the row is read off the typed
+    result, the summary is the JSON of its values, made here, once, at that edge."""
+    row = result_row(source, result, set_name, session=session, notes=notes)
     if not result.converged:
         return Outcome(row)
-    summary = {k: res.get(k) for k in _SUMMARY_KEYS}
-    std = res.get("std") or {}
-    summary["std"] = {k: std.get(k) for k in ("delta", "epsilon", "s_offset")}
+    values = result.values_json()
+    summary = {k: values.get(k) for k in _SUMMARY_KEYS}
+    summary["std"] = {k: values["std"][k] for k in ("delta", "epsilon", "s_offset")}
     summary["station"] = station_code(session)
     summary["instrument"] = (
         "/".join(str(session[k]) for k in ("theodolite", "fluxgate") if session.get(k)) or "instrument"

@@ -137,7 +137,8 @@ def _run(args: argparse.Namespace) -> int:
     _check_outputs(args, out)
     if args.format == "magpy":
         return _export_magpy(args, out)
-    from diflux.io.results_csv import error_row, result_row
+    from diflux.evaluation.tables import result_row
+    from diflux.io.results_csv import error_row
 
     results, rows, failures = [], [], 0
     for p, res, err in evaluate_many(args.sessions, args.keep_all):
@@ -147,7 +148,7 @@ def _run(args: argparse.Namespace) -> int:
             rows.append(error_row(p, err))
             continue
         results.append((p, res))
-        rows.append(result_row(p, res.as_dict()))  # the CSV/JSON edge
+        rows.append(result_row(p, res))
     if args.format == "plots":
         _plots([(p, r) for p, r in results], out or Path("plots"))
     elif args.format == "blv":
@@ -183,11 +184,13 @@ def _export_magpy(args: argparse.Namespace, out: Path | None) -> int:
     return 0
 
 
-def _blv_by_station(args: argparse.Namespace, out: Path | None, results: list) -> dict[str, list[dict]]:
+def _blv_by_station(
+    args: argparse.Namespace, out: Path | None, results: list
+) -> dict[str, list[EvaluationResult]]:
     """The results grouped by station code (``--station`` puts them all under its code)."""
     if not results:
         raise InputError("no session could be evaluated")
-    by_station: dict[str, list[dict]] = {}
+    by_station: dict[str, list[EvaluationResult]] = {}
     for p, r in results:
         by_station.setdefault(_station_code(p), []).append(r)
     real = sorted(set(by_station) - {"XXX"})
@@ -240,10 +243,12 @@ def _export_blv(args: argparse.Namespace, out: Path | None, results: list) -> No
 
 def _blv(group: list, code: str, args: argparse.Namespace):
     """The BLV of one station: adopted linearly between days, or fitted as by 'diflux baseline'."""
+    from diflux.evaluation.tables import blv_set
     from diflux.io.blv import blv_from_results
 
     if args.adopt not in ("spline", "poly", "mean"):
-        return blv_from_results([r.as_dict() for r in group], code, args.year, args.adopt)
+        observed = [s for s in map(blv_set, group) if s is not None]
+        return blv_from_results(observed, code, args.year, args.adopt)
     from diflux.archive.baseline import adopt, sets_from_results
 
     sets = sets_from_results([(code, r, None) for r in group])
@@ -291,7 +296,7 @@ def _plots(results: list[tuple[str, EvaluationResult]], out: Path) -> None:
         write_text(out / f"{stem}_plots.json", json.dumps(data, indent=1))
         raw = load_session(p).raw
         inst = "/".join(str(raw.get(k)) for k in ("theodolite", "fluxgate") if raw.get(k))
-        rows.append({**r.as_dict(), "instrument": inst or "instrument"})  # history.json rows
+        rows.append({**r.values_json(), "instrument": inst or "instrument"})  # history.json rows
     if len(rows) > 1:
         rows.sort(key=lambda r: str(r.get("reference_time")))
         hist = {

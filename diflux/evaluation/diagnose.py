@@ -28,6 +28,8 @@ from dataclasses import dataclass, replace
 from enum import StrEnum
 from typing import TYPE_CHECKING, Any
 
+from diflux.io.results_csv import VALUES
+
 if TYPE_CHECKING:
     from diflux.evaluation.results import EvaluationResult
 
@@ -45,22 +47,8 @@ __all__ = [
 EXPECTED_SIGMA_NT = 2.0
 
 _UNIT = {"deg": (360.0, 1.0), "gon": (400.0, 0.9), "dms": (360.0, 1.0)}
-_KEEP = (
-    "D",
-    "I",
-    "F",
-    "H",
-    "Z",
-    "delta",
-    "epsilon",
-    "s_offset",
-    "sigma_s",
-    "std",
-    "baseline",
-    "converged",
-    "status",
-    "warnings",
-)
+#: what a candidate's JSON reports of its corrected evaluation (with its warnings)
+_KEEP = (*VALUES, "std", "baseline", "converged", "status")
 
 
 class BlunderKind(StrEnum):
@@ -93,14 +81,15 @@ class Candidate:
     def as_dict(self) -> dict[str, Any]:
         """The JSON mapping: ``result`` holds the corrected evaluation's D, I, F, H, Z, delta,
         epsilon, s_offset, sigma_s, std, baseline, converged, status and warnings."""
-        full = self.result.as_dict()
+        values = self.result.values_json()  # the JSON edge (of EvaluationResult.as_dict)
+        result = {k: values[k] for k in _KEEP if k in values} | {"warnings": list(self.result.warnings)}
         out: dict[str, Any] = {
             "kind": self.kind.value,
             "readings": list(self.readings),
             "description": self.description,
             "sigma_s_before": self.sigma_s_before,
             "sigma_s_after": self.sigma_s_after,
-            "result": {k: full[k] for k in _KEEP if k in full},
+            "result": result,
         }
         if self.angle_to_expected_deg is not None:
             out["angle_to_expected_deg"] = self.angle_to_expected_deg

@@ -201,6 +201,22 @@ class EvaluationResult:
 
     def as_dict(self) -> dict[str, Any]:
         """The ``--json`` mapping (keys and order fixed)."""
+        out = self.values_json()
+        if self.expected_field is not None:
+            e = self.expected_field
+            out["expected_field"] = {"D": _f(e.D), "I": _f(e.I), "source": e.source}
+        if self.conventional is not None:
+            out["conventional"] = self.conventional.as_dict()
+        out["readings"] = [row.as_dict() for row in self.readings]
+        out["warnings"] = list(self.warnings)
+        if self.diagnosis is not None:
+            out["diagnosis"] = [entry.as_dict() for entry in self.diagnosis]
+        return out
+
+    def values_json(self) -> dict[str, Any]:
+        """The head of :meth:`as_dict`, the JSON of the values alone: status, message, D, I, F,
+        H, Z, the instrument parameters, std, the field's sense and the base values (a batch
+        summary and a diagnosis candidate's corrected evaluation report this)."""
         a, ins, r = self.absolute, self.instrument, self.solve
         out: dict[str, Any] = {
             "status": r.status.value,
@@ -235,13 +251,4 @@ class EvaluationResult:
             out["std"]["scale_factor"] = _f(ins.std_scale_factor)
         if self.baseline is not None:
             out["baseline"] = self.baseline.as_dict()
-        if self.expected_field is not None:
-            e = self.expected_field
-            out["expected_field"] = {"D": _f(e.D), "I": _f(e.I), "source": e.source}
-        if self.conventional is not None:
-            out["conventional"] = self.conventional.as_dict()
-        out["readings"] = [row.as_dict() for row in self.readings]
-        out["warnings"] = list(self.warnings)
-        if self.diagnosis is not None:
-            out["diagnosis"] = [entry.as_dict() for entry in self.diagnosis]
         return out

@@ -132,7 +132,7 @@ class Journal:
         if self._fh is None:
             raise InputError("the journal is closed", source=str(self.path))
         self._seq += 1
-        mapping = event.as_dict() if hasattr(event, "as_dict") else dict(event)
+        mapping = dict(event) if isinstance(event, Mapping) else event.as_dict()  # the JSON edge
         record = {"seq": self._seq, "logged": _now_iso(), **mapping}
         try:
             self._fh.write(encode_line(record))

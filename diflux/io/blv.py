@@ -23,12 +23,15 @@ from __future__ import annotations
 
 import calendar
 import math
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from diflux.core.schema import finite_number
+from diflux.core.time import parse_seconds, utc_datetime
 from diflux.errors import InputError
 from diflux.io.atomic import atomic_write_bytes
 
@@ -40,7 +43,9 @@ __all__ = [
     "parse_blv",
     "format_blv",
     "write_blv",
+    "BlvSet",
     "blv_from_results",
+    "blv_sets",
     "adopt_linear",
 ]
 
@@ -288,50 +293,83 @@ def adopt_linear(observed: list[BlvObserved], year: int) -> list[BlvAdopted]:
     return [BlvAdopted(d, **out[d]) for d in days.tolist()]
 
 
+@dataclass(frozen=True)
+class BlvSet:
+    """One evaluated DI set as a BLV file takes it: the reference time (s since the epoch,
+    UTC), the base values (HEZ: H nT, D deg, Z nT; XYZ: X, Y, Z nT), H and F of the set (nT,
+    NaN when unknown) for the annual means, and the pillar difference (nT, NaN: none), the
+    observed scalar base value."""
+
+    time: float
+    orientation: str
+    values: tuple[float, float, float]
+    H: float = math.nan
+    F: float = math.nan
+    pillar_difference: float = math.nan
+
+    @classmethod
+    def from_summary(cls, summary: Mapping[str, Any]) -> BlvSet | None:
+        """The set of a JSON summary (a batch's, as its resume file keeps it): ``reference_time``
+        (ISO 8601), ``baseline`` (``{H, D, Z}`` or ``{X, Y, Z}``), ``H``, ``F`` and optionally
+        ``pillar_difference``; None without base values or time."""
+        b, t = summary.get("baseline"), summary.get("reference_time")
+        if not b or not t:
+            return None
+        keys = ("X", "Y", "Z") if "X" in b else ("H", "D", "Z")
+        a, bb, z = (float(b[k]) for k in keys)
+
+        def num(key: str) -> float:
+            v = summary.get(key)
+            return math.nan if v is None else float(v)
+
+        return cls(
+            parse_seconds(t),
+            "XYZ" if "X" in b else "HEZ",
+            (a, bb, z),
+            num("H"),
+            num("F"),
+            num("pillar_difference"),
+        )
+
+
+def blv_sets(summaries: Iterable[Mapping[str, Any]]) -> list[BlvSet]:
+    """The sets of JSON summaries (:meth:`BlvSet.from_summary`) that have base values."""
+    return [s for s in map(BlvSet.from_summary, summaries) if s is not None]
+
+
 def blv_from_results(
-    results: list[dict],
+    sets: Sequence[BlvSet],
     station: str,
     year: int | None = None,
     adopt: str = "linear",
     comments: list[str] | None = None,
 ) -> Blv:
-    """BLV content from evaluation results (``EvaluationResult.as_dict()`` mappings).
+    """BLV content from evaluated sets with base values (:class:`BlvSet`).
 
-    Each result needs ``baseline`` (``{H, D, Z}`` with D in degrees, or ``{X, Y, Z}``) and
-    ``reference_time``; ``F`` and ``H`` give the annual means.  Results of another year than
-    ``year`` (default: the year of the first result) are left out.  An optional
-    ``pillar_difference`` key (nT) becomes the observed scalar base value.  ``adopt`` is
-    ``"linear"`` (see :func:`adopt_linear`) or ``"none"`` (every adopted value missing).
+    Sets of another year than ``year`` (default: the year of the first set) are left out; ``H``
+    and ``F`` give the annual means, the pillar difference the observed scalar base value.
+    ``adopt`` is ``"linear"`` (see :func:`adopt_linear`) or ``"none"`` (every adopted value
+    missing).
     """
-    usable = [r for r in results if r.get("baseline") and r.get("reference_time")]
-    if not usable:
+    if not sets:
         raise InputError("no evaluated set with base values (variometer data) to write")
-    years = [int(str(r["reference_time"])[:4]) for r in usable]
-    year = year or years[0]
+    days = [utc_datetime(s.time).timetuple() for s in sets]
+    year = year or days[0].tm_year
     comp = None
     obs: list[BlvObserved] = []
     hs, fs = [], []
-    for r, y in zip(usable, years, strict=True):
-        if y != year:
+    for s, day in zip(sets, days, strict=True):
+        if day.tm_year != year:
             continue
-        b = r["baseline"]
-        c = "XYZF" if "X" in b else "HDZF"
+        c = "XYZF" if s.orientation == "XYZ" else "HDZF"
         if comp is None:
             comp = c
         elif c != comp:
             raise InputError(f"mixed base values: {comp} and {c} sets cannot share one BLV file")
-        t = np.datetime64(str(r["reference_time"]).rstrip("Z"), "D")
-        doy = int((t - t.astype("datetime64[Y]")).astype(int)) + 1
-        if comp == "HDZF":
-            a, bb, z = float(b["H"]), float(b["D"]) * 60.0, float(b["Z"])
-        else:
-            a, bb, z = float(b["X"]), float(b["Y"]), float(b["Z"])
-        s = r.get("pillar_difference")
-        obs.append(BlvObserved(doy, a, bb, z, math.nan if s is None else float(s)))
-        if r.get("H") is not None:
-            hs.append(float(r["H"]))
-        if r.get("F") is not None:
-            fs.append(float(r["F"]))
+        a, b, z = s.values
+        obs.append(BlvObserved(day.tm_yday, a, b * 60.0 if comp == "HDZF" else b, z, s.pillar_difference))
+        hs += [s.H] if math.isfinite(s.H) else []
+        fs += [s.F] if math.isfinite(s.F) else []
     if not obs:
         raise InputError(f"no evaluated set of {year}")
     if adopt == "linear":

@@ -3,6 +3,8 @@
 Columns: ``source`` (file or set name), ``status`` (``converged``, ... or ``error``), the
 result of the evaluation contract (degrees, nT), the base values and the error message of a
 set that could not be evaluated.  The writer streams rows (constant memory for any archive).
+The row of an evaluated set is read off the typed result by
+:func:`diflux.evaluation.tables.result_row` (this layer does not know the result type).
 """
 
 from __future__ import annotations
@@ -15,25 +17,19 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-from diflux.core.vocabulary import Orientation
 from diflux.io.atomic import AtomicFile, write_failed
 
-__all__ = ["COLUMNS", "result_row", "error_row", "ResultsWriter", "read_results_csv"]
+__all__ = ["COLUMNS", "VALUES", "cell", "error_row", "ResultsWriter", "read_results_csv", "session_columns"]
 
+#: The values of an evaluation, by their names in the ``--json`` result and in the table:
+#: D, I (deg), F, H, Z (nT), collimation delta, epsilon (deg), fluxgate offset and sigma_S (nT).
+VALUES = ("D", "I", "F", "H", "Z", "delta", "epsilon", "s_offset", "sigma_s")
 COLUMNS = [
     "source",
     "set",
     "status",
     "reference_time",
-    "D",
-    "I",
-    "F",
-    "H",
-    "Z",
-    "delta",
-    "epsilon",
-    "s_offset",
-    "sigma_s",
+    *VALUES,
     "std_D",
     "std_I",
     "std_delta",
@@ -58,8 +54,9 @@ COLUMNS = [
 COLUMNS += ["station", "pillar", "instruments"]
 
 
-def _num(x: Any) -> Any:
-    """A number kept as a number (10 decimals; the CSV writes its shortest repr), "" if missing."""
+def cell(x: Any) -> Any:
+    """A number of a table row, kept as a number (10 decimals; the CSV writes its shortest
+    repr); "" when missing (None, NaN or infinite)."""
     if x is None:
         return ""
     if isinstance(x, float):
@@ -88,37 +85,6 @@ def session_columns(session: Mapping | None) -> dict[str, str]:
     }
 
 
-def result_row(source: str, result: Mapping, set_name: str = "", session: Mapping | None = None) -> dict:
-    """A CSV row from ``EvaluationResult.as_dict()``; ``session`` (the session mapping) gives
-    the station, pillar and instruments columns."""
-    std = result.get("std") or {}
-    b = result.get("baseline") or {}
-    bstd = b.get("std") or {}
-    keys = ("X", "Y", "Z") if "X" in b else ("H", "D", "Z")
-    readings = result.get("readings") or []
-    row = {
-        "source": source,
-        "set": set_name,
-        "status": result.get("status", "converged" if result.get("converged") else "failed"),
-        "reference_time": result.get("reference_time", ""),
-        **{
-            k: _num(result.get(k))
-            for k in ("D", "I", "F", "H", "Z", "delta", "epsilon", "s_offset", "sigma_s", "iterations")
-        },
-        **{f"std_{k}": _num(std.get(k)) for k in ("D", "I", "delta", "epsilon", "s_offset")},
-        "baseline_orientation": (Orientation.XYZ if "X" in b else Orientation.HEZ).value if b else "",
-        "n_readings": len(readings),
-        "n_used": sum(1 for r in readings if r.get("used", True)),
-        "warnings": " | ".join(str(w) for w in result.get("warnings") or []),
-        "error": "",
-        **session_columns(session),
-    }
-    for i, k in enumerate(keys, start=1):
-        row[f"baseline_{i}"] = _num(b.get(k)) if b else ""
-        row[f"std_baseline_{i}"] = _num(bstd.get(k)) if b else ""
-    return row
-
-
 def error_row(source: str, message: str, set_name: str = "") -> dict:
     """A CSV row for a set that could not be read or evaluated."""
     row = dict.fromkeys(COLUMNS, "")
@@ -129,8 +95,9 @@ def error_row(source: str, message: str, set_name: str = "") -> dict:
 class ResultsWriter:
     """Stream result rows to a CSV file (``.csv``) or JSON lines (``.jsonl``/``.json``).
 
-    Usable as a context manager; :meth:`add` takes a row from :func:`result_row` or
-    :func:`error_row`; for JSON the full result mapping may be passed as ``full``.
+    Usable as a context manager; :meth:`add` takes a row from
+    :func:`diflux.evaluation.tables.result_row` or :func:`error_row`; for JSON the full result
+    mapping may be passed as ``full``.
     """
 
     def __init__(self, path: str | Path | io.TextIOBase):
