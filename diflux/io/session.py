@@ -4,6 +4,12 @@ A session is a mapping (from JSON or YAML, same structure); :func:`load_session`
 :class:`Session` with numpy arrays in SI-like units: times in seconds since the Unix epoch (UTC),
 circle readings in degrees, fluxgate and field values in nT.  Every problem raises
 :class:`diflux.errors.InputError` naming the file, the reading and what is wrong.
+
+The keys of each part (the top level, a reading, the mark and its readings, station, field,
+scalar and variometer samples, apriori, evaluation) are declared with :mod:`diflux.core.schema`;
+what ties keys or readings together (a face against its vertical circle, times in order, an
+angle with its sigma) is checked here.  Well-formed readings and samples take a vectorised
+path; the first unusual one sends them through the schema one by one, to name the bad one.
 """
 
 from __future__ import annotations
@@ -118,7 +124,13 @@ R, OMIT, raw = schema.REQUIRED, schema.OMIT, schema.anything
 
 
 def _time(name: str) -> schema.Parser:
+    """An ISO 8601 time (text or YAML datetime) as POSIX seconds, UTC."""
     return schema.converted(name, parse_seconds, f"ISO 8601 (e.g. {ISO_EXAMPLE})")
+
+
+def _number(name: str, lo: float, hi: float, unit: str = "") -> schema.Parser:
+    """A finite number in [lo, hi] ``unit``, or its text (a YAML file may quote it)."""
+    return schema.number(name, lo, hi, unit, text_ok=True)
 
 
 def parse_time(value: Any, src: str, where: str) -> float:
@@ -173,7 +185,7 @@ def _reading_keys(unit: str) -> schema.Schema:
         schema.Key("time", _time("time"), R),
         schema.Key("hz", schema.angle("hz", unit), R),
         schema.Key("v", schema.angle("v", unit), R),
-        schema.Key("s", schema.number("s", -_NT, _NT, "nT", text_ok=True), R),
+        schema.Key("s", _number("s", -_NT, _NT, "nT"), R),
         schema.Key("meridian", schema.flag("meridian"), False),
         schema.Key("superseded", schema.flag("superseded"), False),
         schema.Key("face", schema.choice("face", ("left", "right")), OMIT),
@@ -213,21 +225,21 @@ STATION = schema.Schema(
     (
         schema.Key("code", raw, ""),
         schema.Key("name", raw),
-        schema.Key("latitude", schema.number("latitude", -90, 90, "deg", text_ok=True), OMIT),
-        schema.Key("longitude", schema.number("longitude", -360, 360, "deg", text_ok=True), OMIT),
-        schema.Key("elevation", schema.number("elevation", -1000, 10000, "m", text_ok=True), OMIT),
+        schema.Key("latitude", _number("latitude", -90, 90, "deg"), OMIT),
+        schema.Key("longitude", _number("longitude", -360, 360, "deg"), OMIT),
+        schema.Key("elevation", _number("elevation", -1000, 10000, "m"), OMIT),
     )
 )
 EXPECTED_FIELD = schema.Schema(
     (
-        schema.Key("D", schema.number("D", -360, 360, "deg", text_ok=True), R, "missing 'D' (degrees)"),
-        schema.Key("I", schema.number("I", -90, 90, "deg", text_ok=True), R, "missing 'I' (degrees)"),
+        schema.Key("D", _number("D", -360, 360, "deg"), R, "missing 'D' (degrees)"),
+        schema.Key("I", _number("I", -90, 90, "deg"), R, "missing 'I' (degrees)"),
         schema.Key("F", raw),
     )
 )
-_F = schema.number("f", 1000, 100000, "nT", text_ok=True)
+_F = _number("f", 1000, 100000, "nT")
 FIELD = schema.Schema((schema.Key("f", _F, R, "missing 'f' (nT)"),))
-PILLAR_DIFFERENCE = schema.Schema((schema.Key("f", schema.number("f", -1e4, 1e4, "nT", text_ok=True), 0.0),))
+PILLAR_DIFFERENCE = schema.Schema((schema.Key("f", _number("f", -1e4, 1e4, "nT"), 0.0),))
 SCALAR = schema.Schema(
     (schema.Key("samples", schema.raw_list("scalar.samples"), R, "no samples"), schema.Key("instrument", raw))
 )
@@ -236,7 +248,7 @@ VARIOMETER = schema.Schema(
     (
         schema.Key("orientation", _orientation, "HEZ"),
         schema.Key("samples", schema.raw_list("variometer.samples"), R, "no samples"),
-        schema.Key("max_gap", schema.number("max_gap", 0, 1e6, "s", text_ok=True)),
+        schema.Key("max_gap", _number("max_gap", 0, 1e6, "s")),
         schema.Key("instrument", raw),
     )
 )
@@ -245,9 +257,7 @@ VARIOMETER_SAMPLE = {
         (
             schema.Key("time", _time("time"), R, f"missing 'time' ({o} variometer)"),
             *(
-                schema.Key(
-                    k, schema.number(k, -_NT, _NT, "nT", text_ok=True), R, f"missing '{k}' ({o} variometer)"
-                )
+                schema.Key(k, _number(k, -_NT, _NT, "nT"), R, f"missing '{k}' ({o} variometer)")
                 for k in o.lower()
             ),
         )
@@ -256,18 +266,18 @@ VARIOMETER_SAMPLE = {
 }
 APRIORI = schema.Schema(
     (
-        schema.Key("sigma_s", schema.number("sigma_s", 1e-3, 1e4, "nT", text_ok=True), OMIT),
-        schema.Key("delta", schema.number("delta", -5, 5, "deg", text_ok=True), OMIT),
-        schema.Key("sigma_delta", schema.number("sigma_delta", 0, 90, "deg", text_ok=True), OMIT),
-        schema.Key("epsilon", schema.number("epsilon", -5, 5, "deg", text_ok=True), OMIT),
-        schema.Key("sigma_epsilon", schema.number("sigma_epsilon", 0, 90, "deg", text_ok=True), OMIT),
+        schema.Key("sigma_s", _number("sigma_s", 1e-3, 1e4, "nT"), OMIT),
+        schema.Key("delta", _number("delta", -5, 5, "deg"), OMIT),
+        schema.Key("sigma_delta", _number("sigma_delta", 0, 90, "deg"), OMIT),
+        schema.Key("epsilon", _number("epsilon", -5, 5, "deg"), OMIT),
+        schema.Key("sigma_epsilon", _number("sigma_epsilon", 0, 90, "deg"), OMIT),
     )
 )
 EVALUATION = schema.Schema(
     (
         schema.Key("keep_all", schema.flag("keep_all"), OMIT),
-        schema.Key("outlier_threshold", schema.number("outlier_threshold", 1e-9, 0.5, text_ok=True), OMIT),
-        schema.Key("min_outlier_nT", schema.number("min_outlier_nT", 0, 1e5, "nT", text_ok=True), OMIT),
+        schema.Key("outlier_threshold", _number("outlier_threshold", 1e-9, 0.5), OMIT),
+        schema.Key("min_outlier_nT", _number("min_outlier_nT", 0, 1e5, "nT"), OMIT),
         schema.Key("fluxgate_scale", schema.choice("fluxgate_scale", FLUXGATE_SCALE_MODES), OMIT),
     )
 )
