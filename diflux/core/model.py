@@ -44,6 +44,13 @@ def pointing_vector(phi: ArrayLike, xi: ArrayLike) -> Array:
     """Telescope pointing vector (seed eq. 8), shape (..., 3): (cos phi sin xi, sin phi sin xi, -cos xi)."""
     phi = np.asarray(phi, dtype=float)
     xi = np.asarray(xi, dtype=float)
+    if phi.ndim == 1 and phi.shape == xi.shape:  # the usual case: filled by rows, a transposed view
+        out = np.empty((3, phi.shape[0]))
+        sx = np.sin(xi)
+        np.multiply(np.cos(phi), sx, out=out[0])
+        np.multiply(np.sin(phi), sx, out=out[1])
+        np.negative(np.cos(xi), out=out[2])
+        return out.T
     return np.stack([np.cos(phi) * np.sin(xi), np.sin(phi) * np.sin(xi), -np.cos(xi)], axis=-1)
 
 

@@ -279,7 +279,7 @@ def first_guess(problem: Problem, idx: np.ndarray, D_north: float = 0.0) -> np.n
     vectors (seed 3.1.4), without its sense.  Meridian readings are pointed relative to magnetic
     north at azimuth ``D_north`` (rad)."""
     P = pointing_vector(problem.phi[idx] + problem.meridian[idx] * D_north, problem.xi[idx])
-    return _principal_axes(P.T @ P)[1][:, 0]
+    return _smallest_axis(P.T @ P)
 
 
 def _principal_axes(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -290,6 +290,15 @@ def _principal_axes(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if info != 0:
         w, V = np.linalg.eigh(M)
     return np.sqrt(np.maximum(w, 0.0)), V
+
+
+def _smallest_axis(M: np.ndarray) -> np.ndarray:
+    """The axis (3,) of least scatter of the vectors whose scatter matrix is ``M`` (3, 3): the
+    normal of their least-squares plane."""
+    w, V, info = dsyevd(M)
+    if info != 0:
+        w, V = np.linalg.eigh(M)
+    return V[:, 0]
 
 
 def _rotated_about_z(M: np.ndarray, angle: float) -> np.ndarray:
@@ -426,42 +435,43 @@ def linear_stage(sub: _Rows, p0: np.ndarray, weights: list[tuple[int, float, flo
     """
     r, J = sub.rows(p0, weights)
     dp, ssr = _linear_least_squares(J, r)
-    trusted = math.isfinite(float(dp @ dp))
+    d = dp.tolist()  # plain floats: the checks below cost less than numpy's indexing
+    trusted = all(map(math.isfinite, d))
     if not trusted:
-        dp = np.zeros(len(p0))
-    if abs(dp[2]) > 0.02 or abs(dp[3]) > 0.02:
+        dp, d = np.zeros(len(p0)), [0.0] * len(p0)
+    if abs(d[2]) > 0.02 or abs(d[3]) > 0.02:
         dp[2:4] = 0.0
         trusted = False
-    if abs(dp[0]) > 0.2 or abs(dp[1]) > 0.2:
+    if abs(d[0]) > 0.2 or abs(d[1]) > 0.2:
         dp[:2] = 0.0
         trusted = False
-    if dp.size > N_PARAMS and abs(dp[N_PARAMS]) > 0.2:  # a scale 20 % off nominal: not believed
+    if len(d) > N_PARAMS and abs(d[N_PARAMS]) > 0.2:  # a scale 20 % off nominal: not believed
         dp[N_PARAMS] = 0.0
         trusted = False
     p = p0 + dp
-    if trusted and ssr.size:
-        return Linear(float(ssr[0]), p, True)  # the linear model's cost
+    if trusted and ssr is not None:
+        return Linear(ssr, p, True)  # the linear model's cost
     rr = sub.rows(p, weights, jac=False)
     return Linear(float(rr @ rr), p, trusted)
 
 
-def _linear_least_squares(J: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(x, ssr)`` minimising ``|J x - r|``, ``ssr`` (1,) its sum of squares (empty when ``J`` does
-    not have more rows than columns).  The column-scaled normal equations by Cholesky, which cost a
-    few microseconds for 17 x 5; LAPACK's least squares (SVD) when they are not positive definite."""
+def _linear_least_squares(J: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, float | None]:
+    """``(x, ssr)`` minimising ``|J x - r|``, ``ssr`` its sum of squares (None when ``J`` does not
+    have more rows than columns).  The column-scaled normal equations by Cholesky, which cost a few
+    microseconds for 17 x 5; LAPACK's least squares (SVD) when they are not positive definite."""
     m, n = J.shape
     if m > n:
-        scale = np.sqrt(np.add.reduce(J * J, axis=0))
-        if scale.all():
-            Js = J / scale
-            c, info = dpotrf(Js.T @ Js, lower=0)
-            d = np.diag(c)
-            if info == 0 and d.min() > 1e-6 * d.max():  # well conditioned (about 1e12 at worst)
-                x, info = dpotrs(c, Js.T @ r, lower=0)
-                if info == 0:
-                    rest = r - Js @ x
-                    return x / scale, np.array([float(rest @ rest)])
-    return np.linalg.lstsq(J, r, rcond=None)[:2]
+        A, g, scale = _scaled_normal(J, r)
+        c, info = dpotrf(A, lower=0)
+        d = c.diagonal()
+        if info == 0 and d.min() > 1e-6 * d.max():  # well conditioned (about 1e12 at worst)
+            x, info = dpotrs(c, g, lower=0)
+            if info == 0:
+                x /= scale
+                rest = r - J @ x
+                return x, float(rest @ rest)
+    x, ssr = np.linalg.lstsq(J, r, rcond=None)[:2]
+    return x, float(ssr[0]) if ssr.size else None
 
 
 # --------------------------------------------------------------------------- statistics
@@ -659,21 +669,23 @@ def _start_points(problem: Problem, idx: np.ndarray) -> list[np.ndarray]:
     E/W readings), and each of its two senses gives a plane fit oriented to it.  The pointing
     vectors are computed once: turning magnetic north turns the meridian readings' scatter matrix.
     """
-    mer = problem.meridian[idx]
+    mer = problem._mer[idx]
     P = pointing_vector(problem.phi[idx], problem.xi[idx])
-    if not mer.any():
-        n = _principal_axes(P.T @ P)[1][:, 0]
+    M_all = P.T @ P
+    n_mer = int(np.count_nonzero(mer))
+    if not n_mer:
+        n = _smallest_axis(M_all)
         return [_params_from_vector(n, problem.n_params), _params_from_vector(-n, problem.n_params)]
-    Po, Pm = P[~mer], P[mer]
-    M_other, M_mer = Po.T @ Po, Pm.T @ Pm
+    M_mer = (P.T * mer) @ P
+    M_other = M_all - M_mer
     sv, V = _principal_axes(M_other)
-    if len(Po) >= 3 and sv[1] > 0.1 * sv[2]:
+    if len(idx) - n_mer >= 3 and sv[1] > 0.1 * sv[2]:
         D_n = math.atan2(V[1, 0], V[0, 0])
     else:
         D_n = math.atan2(V[1, 2], V[0, 2]) + math.pi / 2
     starts = []
     for D in (D_n, D_n + math.pi):
-        n = _principal_axes(M_other + _rotated_about_z(M_mer, D))[1][:, 0]
+        n = _smallest_axis(M_other + _rotated_about_z(M_mer, D))
         if n[0] * math.cos(D) + n[1] * math.sin(D) < 0:
             n = -n
         starts.append(_params_from_vector(n, problem.n_params))
@@ -845,7 +857,8 @@ def solve(
     used = np.ones(n, bool) if used is None else np.array(used, dtype=bool)
     reasons = ["" if u else excluded_reason for u in used.tolist()]
     idx = used.nonzero()[0]
-    unsolvable = _unsolvable(problem, idx, used, reasons)
+    # a start converged on these readings: they can be solved (the caller checked)
+    unsolvable = None if p0_converged else _unsolvable(problem, idx, used, reasons)
     if unsolvable is not None:
         return unsolvable
     fitted = fit_direction(problem, idx, expected_b, p0, p0_converged=p0_converged)
