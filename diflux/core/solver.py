@@ -754,7 +754,6 @@ def fit_direction(
     data decide when their costs differ by more than 25 sigma^2, else the expected field decides.
     ``polish``: see :func:`direction`.
     """
-    warnings: list[str] = []
     if p0 is not None:
         if p0_converged and not problem.apriori.rows():
             return Direction(np.array(p0, dtype=float), 0, True, (), "previous solution")
@@ -775,39 +774,48 @@ def fit_direction(
         # the senses fit alike already at the linear stage: the expected field decides
         start = max((x.p for x in lin), key=lambda st: field_unit_vector(st[0], st[1]) @ expected_b)
         f = _fit_with_escape(problem, start, idx)
-        warnings.append("the readings do not fix the sense of the field: taken from the expected field")
-        return Direction(f.p, f.iterations, f.converged, tuple(warnings), "expected field")
-    fits: list[Fit] = []
-    total_it = 0
-    for n_try, x in enumerate(lin):
-        start = x.p
-        if n_try == 1:
-            # the other sense: ruled out when the linear stage already preferred the first clearly
-            # and the expected field agrees, or by its linear stage alone, or after two
-            # Gauss-Newton steps (quadratic convergence from the linear stage) still far worse
-            sigma2 = max(fits[0].cost / dof, NOMINAL_SIGMA_S**2)
-            pa = fits[0].p
-            agrees = expected_b is not None and field_unit_vector(pa[0], pa[1]) @ expected_b > 0
-            far = x.cost - fits[0].cost > 100.0 * sigma2 * max(1.0, np.sqrt(dof))
-            if trusted and ((agrees and gap > 25.0) or far):
-                fits.append(Fit(start, x.cost, 0, False))
-                break
-            if trusted:
-                fb = _fit(problem, start, idx, max_iter=2)
-                total_it += fb.iterations
-                if fb.cost - fits[0].cost > 100.0 * sigma2:
-                    fits.append(fb)
-                    break
-                start = fb.p
-        f = _fit_with_escape(problem, start, idx)
-        total_it += f.iterations
-        fits.append(f)
-    fits.sort(key=lambda f: f.cost)
+        warning = "the readings do not fix the sense of the field: taken from the expected field"
+        return Direction(f.p, f.iterations, f.converged, (warning,), "expected field")
+    fits, total_it = _fit_senses(problem, idx, lin, dof, gap, expected_b)
+    return _decide_sense(fits, dof, total_it, expected_b)
+
+
+def _fit_senses(
+    problem: Problem, idx: np.ndarray, lin: list[Linear], dof: int, gap: float, expected_b: np.ndarray | None
+) -> tuple[list[Fit], int]:
+    """Fits from the linear stages of both senses (``lin``, best first), best first, and the
+    Gauss-Newton iterations spent.  The other sense is ruled out, without its full fit, when the
+    linear stage already preferred the first clearly and the expected field agrees, or by its
+    linear stage alone, or after two Gauss-Newton steps (quadratic convergence from the linear
+    stage) still far worse."""
+    trusted = lin[0].trusted and lin[1].trusted
+    first = _fit_with_escape(problem, lin[0].p, idx)
+    total_it = first.iterations
+    sigma2 = max(first.cost / dof, NOMINAL_SIGMA_S**2)
+    pa, x = first.p, lin[1]
+    agrees = expected_b is not None and field_unit_vector(pa[0], pa[1]) @ expected_b > 0
+    far = x.cost - first.cost > 100.0 * sigma2 * max(1.0, math.sqrt(dof))
+    if trusted and ((agrees and gap > 25.0) or far):
+        return sorted([first, Fit(x.p, x.cost, 0, False)], key=lambda f: f.cost), total_it
+    start = x.p
+    if trusted:
+        fb = _fit(problem, start, idx, max_iter=2)
+        total_it += fb.iterations
+        if fb.cost - first.cost > 100.0 * sigma2:
+            return sorted([first, fb], key=lambda f: f.cost), total_it
+        start = fb.p
+    other = _fit_with_escape(problem, start, idx)
+    return sorted([first, other], key=lambda f: f.cost), total_it + other.iterations
+
+
+def _decide_sense(fits: list[Fit], dof: int, total_it: int, expected_b: np.ndarray | None) -> Direction:
+    """The direction from the fits of both senses (best first): the data decide when their costs
+    differ by more than 25 sigma^2, else the expected field, else the better fit with a warning."""
+    warnings: list[str] = []
     (ca, pa, conva), (cb, pb) = (fits[0].cost, fits[0].p, fits[0].converged), (fits[1].cost, fits[1].p)
     sigma2 = max(ca / dof, NOMINAL_SIGMA_S**2)
     b_a = field_unit_vector(pa[0], pa[1])
-    decisive = (cb - ca) / sigma2 > 25.0
-    if decisive:
+    if (cb - ca) / sigma2 > 25.0:
         sense = "data"
         if expected_b is not None and b_a @ expected_b < 0:
             warnings.append(
