@@ -28,6 +28,13 @@ def test_scalar_form_equals_vector_form(D, I, phi, xi, delta, eps, off, c):
     assert abs(a - b) < 1e-6
 
 
+def _readings(p, phi, xi, F, dD, dI):
+    """S of sensor sign -1 with parameters p = (D0, I0, delta, eps, s_off), each reading seeing
+    the field (D0 + dD, I0 + dI): the scalar formula, independent of the Jacobian's code."""
+    D0, I0, delta, eps, s_off = p
+    return model.fluxgate_reading(D0 + dD, I0 + dI, F, phi, xi, delta, eps, s_off, -1.0)
+
+
 def test_jacobian_matches_finite_differences():
     rng = np.random.default_rng(3)
     for _ in range(50):
@@ -44,10 +51,7 @@ def test_jacobian_matches_finite_differences():
             pp, pm = p.copy(), p.copy()
             pp[k] += h
             pm[k] -= h
-            fd = (
-                model.model_readings(pp, phi, xi, F, -1.0, dD, dI)
-                - model.model_readings(pm, phi, xi, F, -1.0, dD, dI)
-            ) / (2 * h)
+            fd = (_readings(pp, phi, xi, F, dD, dI) - _readings(pm, phi, xi, F, dD, dI)) / (2 * h)
             assert np.allclose(J[:, k], fd, rtol=1e-6, atol=1e-4), k
 
 

@@ -55,8 +55,7 @@ def _inclination_each(
     Ii = I0 + dI
     w1 = (c1 - Ii + math.pi) % (2 * math.pi) - math.pi
     w2 = (c2 - Ii + math.pi) % (2 * math.pi) - math.pi
-    best = np.where(np.abs(w1) <= np.abs(w2), w1, w2)
-    return Ii + best - dI
+    return I0 + np.where(np.abs(w1) <= np.abs(w2), w1, w2)
 
 
 def _declination_each(

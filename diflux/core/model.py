@@ -172,30 +172,6 @@ def jacobian(
     return np.ascontiguousarray(J).reshape(arrays[0].shape + (N_PARAMS,))
 
 
-def model_readings(
-    p: ArrayLike,
-    phi: ArrayLike,
-    xi: ArrayLike,
-    F: ArrayLike,
-    c: float = 1.0,
-    dD: ArrayLike = 0.0,
-    dI: ArrayLike = 0.0,
-) -> Array:
-    """Model S (nT), shape (N,), for parameter vector ``p`` with per-reading field changes."""
-    D0, I0, delta, eps, s_off = (float(v) for v in p)
-    return fluxgate_reading(
-        D0 + np.asarray(dD, dtype=float),
-        I0 + np.asarray(dI, dtype=float),
-        F,
-        phi,
-        xi,
-        delta,
-        eps,
-        s_off,
-        c,
-    )
-
-
 def zero_positions(
     D: float,
     I: float,  # noqa: E741

@@ -1207,7 +1207,7 @@ def _evaluate(
         ra, Ja = apriori_rows(p, w)
         rr, JJ = np.concatenate([rr, ra]), np.vstack([JJ, Ja])
     st = _statistics(JJ, rr, k, SIGMA_S_FLOOR if n_ap else 0.0)
-    t_used = studentized(r_used, st.leverage, float(rr @ rr), st.dof)
+    t_used = studentized(r_used, st.leverage, st.ssr, st.dof)
     return _Evaluated(st, r_all, t_used)
 
 
