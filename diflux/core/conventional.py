@@ -18,6 +18,7 @@ _TOL = math.radians(2.0)
 #: nT: readings with a larger |S| are not null readings (e.g. a scale-value test)
 NULL_READING_LIMIT = 30.0
 _SIN_ONE_DEGREE = math.sin(math.radians(1.0))
+_TWO_PI = 2 * math.pi
 
 
 @dataclass(frozen=True)
@@ -36,37 +37,32 @@ class Conventional:
         return asdict(self)
 
 
-def _class_codes(first: np.ndarray, second: np.ndarray) -> np.ndarray:
-    """Class of each reading (0-3) from two booleans (N,): east/west x face, or north/south x face."""
-    return 2 * first.astype(np.intp) + second
+def _wrap(a: float) -> float:
+    """An angle (rad) wrapped to [-pi, pi)."""
+    return (a + math.pi) % _TWO_PI - math.pi
 
 
-def _inclination_each(
-    problem: Problem, F: np.ndarray, I0: float, north: np.ndarray, i: np.ndarray
-) -> np.ndarray:  # noqa: N803
-    """I (rad) from each meridian reading ``i`` (indices) alone, the branch nearest the solution's."""
-    xi, dI = problem.xi[i], problem.dI[i]
-    q = np.minimum(np.maximum(problem.s[i] / (problem.c * F[i]), -1.0), 1.0)
-    asq = np.arcsin(q)
-    # north: S/cF = sin(xi - I); south: S/cF = -sin(xi + I)
-    n = north[i]
-    c1 = np.where(n, xi - asq, -xi - asq)
-    c2 = np.where(n, xi - math.pi + asq, -xi + math.pi + asq)
-    Ii = I0 + dI
-    w1 = (c1 - Ii + math.pi) % (2 * math.pi) - math.pi
-    w2 = (c2 - Ii + math.pi) % (2 * math.pi) - math.pi
-    return I0 + np.where(np.abs(w1) <= np.abs(w2), w1, w2)
+def _ratio(num: float, den: float) -> float:
+    """``num / den`` clamped to [-1, 1] (the argument of an arc sine or cosine); +-1 for a zero
+    ``den`` and NaN for 0 / 0."""
+    if den == 0.0:
+        return math.nan if num == 0.0 else math.copysign(1.0, num) * math.copysign(1.0, den)
+    return min(max(num / den, -1.0), 1.0)
 
 
-def _declination_each(
-    problem: Problem, F: np.ndarray, I0: float, az: np.ndarray, dphi: np.ndarray, d: np.ndarray
-) -> np.ndarray:  # noqa: N803
-    """D (rad) from each horizontal reading ``d`` (indices) alone: S = c H sin(xi) cos(D - phi),
-    D - phi near +-90 deg."""
-    H = F[d] * np.cos(I0 + problem.dI[d])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        q = np.minimum(np.maximum(problem.s[d] / (problem.c * H * np.sin(problem.xi[d])), -1.0), 1.0)
-    return az[d] + np.copysign(np.arccos(q), dphi[d]) - problem.dD[d]
+def _declination_of(s: float, cH_sx: float, az: float, dphi: float, dD: float) -> float:
+    """D (rad) of one horizontal reading alone: S = c H sin(xi) cos(D - phi) with ``cH_sx`` the
+    product c H sin(xi) (nT), D - phi near +-90 deg on the side of ``dphi``."""
+    return az + math.copysign(math.acos(_ratio(s, cH_sx)), dphi) - dD
+
+
+def _inclination_of(s: float, cF: float, xi: float, north: bool, I_at: float, I0: float) -> float:  # noqa: N803
+    """I (rad) of one meridian reading alone (north: S/cF = sin(xi - I); south: S/cF = -sin(xi +
+    I)), the branch nearest the solution's ``I_at`` at the reading; given as I0 plus the change."""
+    asq = math.asin(_ratio(s, cF))
+    c1, c2 = (xi - asq, xi - math.pi + asq) if north else (-xi - asq, -xi + math.pi + asq)
+    w1, w2 = _wrap(c1 - I_at), _wrap(c2 - I_at)
+    return I0 + (w1 if abs(w1) <= abs(w2) else w2)
 
 
 def cross_check(problem: Problem, res: SolveResult, F: np.ndarray) -> Conventional | None:
@@ -78,32 +74,39 @@ def cross_check(problem: Problem, res: SolveResult, F: np.ndarray) -> Convention
     reading, say) are not null readings and are left out.
     """
     D0, I0 = float(res.p[0]), float(res.p[1])
-    az = problem.azimuth(D0, I0)
-    xi = problem.xi
-    ok = res.used & (np.abs(problem.s) < NULL_READING_LIMIT)
-    horiz = ok & (np.abs(np.cos(xi)) < _SIN_ONE_DEGREE)
-    # meridian readings: telescope azimuth within 2 deg of magnetic north or south
-    dphi = (D0 + problem.dD - az + math.pi) % (2 * math.pi) - math.pi
-    adphi = np.abs(dphi)
-    north = adphi < _TOL
-    merid = ok & (north | (np.abs(adphi - math.pi) < _TOL)) & ~horiz
-    face = np.sin(xi) > 0
-    d, i = horiz.nonzero()[0], merid.nonzero()[0]
-    d_class, i_class = _class_codes(dphi > 0, face)[d], _class_codes(north, face)[i]
-    d_count, i_count = np.bincount(d_class, minlength=4), np.bincount(i_class, minlength=4)
-    if not (d_count.all() and i_count.all()):
+    c = problem.c
+    columns = (res.used, problem.s, problem.xi, problem.dD, problem.dI, F, problem.azimuth(D0, I0))
+    # per class (0-3): sums of sin and cos of D, sum of I, and the readings counted (plain floats:
+    # a set has a few dozen readings, fewer than numpy's calls would cost)
+    d_sin, d_cos, d_n, i_sum, i_n = [0.0] * 4, [0.0] * 4, [0] * 4, [0.0] * 4, [0] * 4
+    for used, s, xi, dD, dI, f, az in zip(*(np.asarray(x).tolist() for x in columns), strict=True):
+        if not (used and abs(s) < NULL_READING_LIMIT):
+            continue
+        sx = math.sin(xi)
+        dphi = _wrap(D0 + dD - az)
+        if abs(math.cos(xi)) < _SIN_ONE_DEGREE:  # horizontal: east/west x face
+            k = 2 * (dphi > 0) + (sx > 0)
+            d = _declination_of(s, c * f * math.cos(I0 + dI) * sx, az, dphi, dD)
+            d_sin[k] += math.sin(d)
+            d_cos[k] += math.cos(d)
+            d_n[k] += 1
+            continue
+        north = abs(dphi) < _TOL  # meridian readings: within 2 deg of magnetic north or south
+        if north or abs(abs(dphi) - math.pi) < _TOL:
+            k = 2 * north + (sx > 0)
+            i_sum[k] += _inclination_of(s, c * f, xi, north, I0 + dI, I0)
+            i_n[k] += 1
+    if 0 in d_n or 0 in i_n:
         return None
-    d_each = _declination_each(problem, F, I0, az, dphi, d)
-    i_each = _inclination_each(problem, F, I0, north, i)
     # each class averaged first (circular mean for D), then the four classes
-    d_mean = np.arctan2(np.bincount(d_class, np.sin(d_each), 4), np.bincount(d_class, np.cos(d_each), 4))
-    Dc = math.atan2(float(np.add.reduce(np.sin(d_mean))), float(np.add.reduce(np.cos(d_mean))))
-    Ic = float(np.add.reduce(np.bincount(i_class, i_each, 4) / i_count)) / 4.0
+    means = [math.atan2(a, b) for a, b in zip(d_sin, d_cos, strict=True)]
+    Dc = math.atan2(sum(map(math.sin, means)), sum(map(math.cos, means)))
+    Ic = sum(a / n for a, n in zip(i_sum, i_n, strict=True)) / 4.0
     return Conventional(
         D=math.degrees(Dc),
         I=math.degrees(Ic),
-        n_declination=len(d),
-        n_inclination=len(i),
+        n_declination=sum(d_n),
+        n_inclination=sum(i_n),
         D_minus_general_arcmin=math.degrees((Dc - D0 + math.pi) % (2 * math.pi) - math.pi) * 60,
         I_minus_general_arcmin=math.degrees(Ic - I0) * 60,
     )
