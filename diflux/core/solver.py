@@ -9,7 +9,6 @@ Pure numpy; angles in radians, field and fluxgate values in nT.  The parameter v
 
 from __future__ import annotations
 
-import copy
 import functools
 import math
 from dataclasses import dataclass, field, replace
@@ -150,7 +149,8 @@ class Problem:
 
     def with_field(self, F: np.ndarray | float, dD: np.ndarray | float, dI: np.ndarray | float) -> Problem:
         """The same readings with another field at them: ``F`` (nT), ``dD``, ``dI`` (rad)."""
-        new = copy.copy(self)
+        new = object.__new__(type(self))  # a shallow copy (cheaper than copy.copy's protocol)
+        new.__dict__.update(self.__dict__)
         n = self.n
         new.F, new.dD, new.dI = _per_reading(F, n), _per_reading(dD, n), _per_reading(dI, n)
         new._cF = self.c * new.F
@@ -305,8 +305,12 @@ def _rotated_about_z(M: np.ndarray, angle: float) -> np.ndarray:
     """``R M R^T`` for the 3 x 3 matrix ``M`` and the rotation ``R`` by ``angle`` (rad) about z: the
     scatter matrix of pointing vectors whose azimuths all grow by ``angle``."""
     c, s = math.cos(angle), math.sin(angle)
-    R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    return R @ M @ R.T
+    (a, b, e), (_, d, f), (_, _, g) = M.tolist()
+    cc, ss, cs = c * c, s * s, c * s
+    m01 = cs * (a - d) + (cc - ss) * b
+    m02, m12 = c * e - s * f, s * e + c * f
+    m00, m11 = cc * a - 2.0 * cs * b + ss * d, ss * a + 2.0 * cs * b + cc * d
+    return np.array([[m00, m01, m02], [m01, m11, m12], [m02, m12, g]])
 
 
 def _params_from_vector(b: np.ndarray, n_params: int = N_PARAMS) -> np.ndarray:

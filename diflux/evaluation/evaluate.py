@@ -210,19 +210,20 @@ class Reduced:
     linearised: Linearised | None
 
 
-def _reduced(prep: Prepared, series: SeriesAtReadings, p: np.ndarray, F0: float, used: np.ndarray) -> Reduced:
+def _reduced(
+    prep: Prepared, series: SeriesAtReadings, base: Problem, p: np.ndarray, F0: float, used: np.ndarray
+) -> Reduced:
     """Iterate base values from the solution -> exact field at each reading -> one Gauss-Newton
     step, until the direction is stable (1e-10 rad): the base values and the fit converge
-    together, and the caller solves the last problem in full."""
+    together, and the caller solves the last problem in full.  ``base``: the readings' problem
+    (any field), which each round gives the field of its base values."""
     its = 0
     step_before = math.inf
-    base = None
     converged = False
     for _ in range(REDUCTION_ROUNDS):
         bv = base_values(series.orientation, p[0], p[1], F0, series.v0)
         fld = field_at_readings(prep.session, series, bv=bv, D=p[0], I=p[1])
-        problem = prep.problem(fld) if base is None else base.with_field(fld.F, fld.dD, fld.dI)
-        base = problem
+        problem = base.with_field(fld.F, fld.dD, fld.dI)
         prev, F0 = p, fld.F0
         p, lin = gauss_newton(problem, p, used)
         its += 1
@@ -239,13 +240,15 @@ def _reduced(prep: Prepared, series: SeriesAtReadings, p: np.ndarray, F0: float,
     return Reduced(p, fld, problem, its, converged, lin if converged else None)
 
 
-def _solve_reduced(prep: Prepared, series: SeriesAtReadings, first: Direction, F0: float) -> Solved:
+def _solve_reduced(
+    prep: Prepared, series: SeriesAtReadings, unreduced: Problem, first: Direction, F0: float
+) -> Solved:
     """With a variometer: from the direction fitted to the unreduced readings (``first``, whose
     sense of the field and its warnings are kept), reduce and solve in full, judging outliers on
     the reduced readings; when readings are rejected, reduce once more with the base values of
     the clean set and judge there again."""
     o = prep.options
-    red = _reduced(prep, series, normalise(first.p), F0, prep.used)
+    red = _reduced(prep, series, unreduced, normalise(first.p), F0, prep.used)
     its = red.iterations
     res = solve(
         red.problem,
@@ -259,12 +262,12 @@ def _solve_reduced(prep: Prepared, series: SeriesAtReadings, first: Direction, F
     )
     if res.ok and not np.array_equal(res.used, prep.used):
         # readings rejected: reduce with the base values of the clean set and judge again there
-        red = _reduced(prep, series, res.p, red.field.F0, res.used)
+        red = _reduced(prep, series, unreduced, res.p, red.field.F0, res.used)
         screened = solve(red.problem, prep.used, prep.expected_b, p0=red.p, reject_outliers=True, **o.test)
         its += red.iterations + res.iterations
         res = screened
         if screened.ok and not np.array_equal(screened.used, prep.used):
-            red = _reduced(prep, series, screened.p, red.field.F0, screened.used)
+            red = _reduced(prep, series, unreduced, screened.p, red.field.F0, screened.used)
             res = solve(
                 red.problem, screened.used, prep.expected_b, p0=red.p, reject_outliers=False, **o.test
             )
@@ -301,7 +304,7 @@ def solve_set(prep: Prepared, series: SeriesAtReadings) -> Solved:
         if not res.ok:
             return Solved(res, problem, fld, None)
         first = Direction(res.p, res.iterations, True, tuple(res.warnings), res.sense_from)
-    return _solve_reduced(prep, series, first, fld.F0)
+    return _solve_reduced(prep, series, problem, first, fld.F0)
 
 
 @dataclass(frozen=True)
@@ -340,15 +343,16 @@ def check_solution(prep: Prepared, series: SeriesAtReadings, solved: Solved) -> 
 def _baseline_with_errors(series: SeriesAtReadings, solved: Solved) -> BaseValueResult:
     """Base values (HB nT, DB deg, ZB nT or XB, YB, ZB nT) with errors propagated from D, I, F."""
     res, bv, fld = solved.res, solved.baseline, solved.field
-    Jb = base_value_jacobian(series.orientation, res.p[0], res.p[1], fld.F0, series.v0)
-    cov = np.zeros((3, 3))
-    cov[:2, :2] = res.cov[:2, :2]
-    cov[2, 2] = fld.F0_std**2 if math.isfinite(fld.F0_std) else 0.0
-    sa, sb, sc = np.sqrt(np.abs(np.diag(Jb @ cov @ Jb.T)))
+    Jb = base_value_jacobian(series.orientation, res.p[0], res.p[1], fld.F0, series.v0).tolist()
+    (cDD, cDI), (_, cII) = res.cov[:2, :2].tolist()
+    vF = fld.F0_std**2 if math.isfinite(fld.F0_std) else 0.0
+    # the diagonal of Jb C Jb^T, C the covariance of (D, I, F) with F independent of D, I
+    var = [jD * (jD * cDD + 2.0 * jI * cDI) + jI * jI * cII + jF * jF * vF for jD, jI, jF in Jb]
+    sa, sb, sc = (math.sqrt(abs(v)) for v in var)
     a, b, c = bv.values
     if bv.orientation == "HEZ":
-        return BaseValueResult("HEZ", (a, math.degrees(b), c), (float(sa), math.degrees(sb), float(sc)))
-    return BaseValueResult("XYZ", (a, b, c), (float(sa), float(sb), float(sc)))
+        return BaseValueResult("HEZ", (a, math.degrees(b), c), (sa, math.degrees(sb), sc))
+    return BaseValueResult("XYZ", (a, b, c), (sa, sb, sc))
 
 
 def _expected_warnings(res: SolveResult, exp: ExpectedField | None) -> tuple[str, ...]:
