@@ -265,6 +265,13 @@ class SolveResult:
     def ok(self) -> bool:
         return self.status.ok
 
+    def but(self, **changes: object) -> SolveResult:
+        """A copy with ``changes`` (field names to new values): :func:`dataclasses.replace`
+        without its per-field bookkeeping, for the evaluation's inner steps."""
+        new = object.__new__(SolveResult)
+        new.__dict__.update(self.__dict__, **changes)
+        return new
+
 
 def meridian_azimuth(D0: float, I0: float) -> float:
     """Azimuth (rad) of magnetic north for parameters (D0, I0) that may have |I0| > 90 deg."""

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -260,20 +260,19 @@ def _solve_reduced(
         reject_outliers=not o.keep_all,
         **o.test,
     )
-    if res.ok and not np.array_equal(res.used, prep.used):
+    if res.ok and res.used.tolist() != prep.used.tolist():
         # readings rejected: reduce with the base values of the clean set and judge again there
         red = _reduced(prep, series, unreduced, res.p, red.field.F0, res.used)
         screened = solve(red.problem, prep.used, prep.expected_b, p0=red.p, reject_outliers=True, **o.test)
         its += red.iterations + res.iterations
         res = screened
-        if screened.ok and not np.array_equal(screened.used, prep.used):
+        if screened.ok and screened.used.tolist() != prep.used.tolist():
             red = _reduced(prep, series, unreduced, screened.p, red.field.F0, screened.used)
             res = solve(
                 red.problem, screened.used, prep.expected_b, p0=red.p, reject_outliers=False, **o.test
             )
             its += red.iterations + screened.iterations
-            res = replace(
-                res,
+            res = res.but(
                 used=screened.used,
                 reasons=screened.reasons,
                 studentized=np.where(screened.used, res.studentized, screened.studentized),
@@ -281,7 +280,7 @@ def _solve_reduced(
     fld = red.field
     bv = base_values(series.orientation, res.p[0], res.p[1], fld.F0, series.v0) if res.ok else None
     warnings = list(dict.fromkeys([*first.warnings, *res.warnings]))
-    res = replace(res, sense_from=first.sense_from, warnings=warnings, iterations=res.iterations + its)
+    res = res.but(sense_from=first.sense_from, warnings=warnings, iterations=res.iterations + its)
     return Solved(res, red.problem, fld, bv)
 
 

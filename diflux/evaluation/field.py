@@ -189,9 +189,11 @@ def _field(
         at_ref = series.scalar_f - m_all[n + 1 :]
         mean = float(np.add.reduce(at_ref)) / at_ref.size
         F0 = mean + m_ref + dfp
-        dev = at_ref - mean
+        at_ref -= mean  # the deviations from the mean, in place
         F0_std = (
-            math.sqrt(float(dev @ dev) / (at_ref.size - 1) / at_ref.size) if at_ref.size > 1 else math.nan
+            math.sqrt(float(at_ref @ at_ref) / (at_ref.size - 1) / at_ref.size)
+            if at_ref.size > 1
+            else math.nan
         )
     else:
         F0, F0_std = sess.field_f + dfp, math.nan
