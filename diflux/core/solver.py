@@ -281,31 +281,25 @@ def meridian_azimuth(D0: float, I0: float) -> float:
 # --------------------------------------------------------------------------- first guess
 
 
-def first_guess(problem: Problem, idx: np.ndarray, D_north: float = 0.0) -> np.ndarray:
-    """Field direction (3,) from the normal of the least-squares plane through the pointing
-    vectors (seed 3.1.4), without its sense.  Meridian readings are pointed relative to magnetic
-    north at azimuth ``D_north`` (rad)."""
-    P = pointing_vector(problem.phi[idx] + problem.meridian[idx] * D_north, problem.xi[idx])
-    return _smallest_axis(P.T @ P)
-
-
 def _principal_axes(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Singular values (3,) ascending and the right singular vectors (3, 3) as columns of vectors
     ``P`` (k, 3), from the symmetric 3 x 3 eigenproblem of ``M = P^T P`` (cheaper than an SVD of
     the tall matrix; the same axes up to sign)."""
-    w, V, info = dsyevd(M)
-    if info != 0:
-        w, V = np.linalg.eigh(M)
+    w, V = _eigh(M)
     return np.sqrt(np.maximum(w, 0.0)), V
 
 
 def _smallest_axis(M: np.ndarray) -> np.ndarray:
     """The axis (3,) of least scatter of the vectors whose scatter matrix is ``M`` (3, 3): the
-    normal of their least-squares plane."""
+    normal of their least-squares plane (seed 3.1.4: the first guess of the field line)."""
+    return _eigh(M)[1][:, 0]
+
+
+def _eigh(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenvalues ascending and eigenvectors (columns) of the symmetric ``M``: LAPACK ``syevd``,
+    numpy's ``eigh`` should it fail."""
     w, V, info = dsyevd(M)
-    if info != 0:
-        w, V = np.linalg.eigh(M)
-    return V[:, 0]
+    return (w, V) if info == 0 else np.linalg.eigh(M)
 
 
 def _rotated_about_z(M: np.ndarray, angle: float) -> np.ndarray:
