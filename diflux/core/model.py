@@ -54,12 +54,6 @@ def pointing_vector(phi: ArrayLike, xi: ArrayLike) -> Array:
     return np.stack([np.cos(phi) * np.sin(xi), np.sin(phi) * np.sin(xi), -np.cos(xi)], axis=-1)
 
 
-def direction_from_vector(v: ArrayLike) -> tuple[float, float]:
-    """Declination and inclination (rad) of a vector (x north, y east, z down)."""
-    x, y, z = np.asarray(v, dtype=float)
-    return float(np.arctan2(y, x)), float(np.arctan2(z, np.hypot(x, y)))
-
-
 def unit_response(
     D: ArrayLike,
     I: ArrayLike,  # noqa: E741

@@ -640,20 +640,16 @@ class Linearised:
     J: np.ndarray
 
 
-def gauss_newton_step(problem: Problem, p: np.ndarray, used: np.ndarray) -> np.ndarray:
+def gauss_newton(problem: Problem, p: np.ndarray, used: np.ndarray) -> tuple[np.ndarray, Linearised | None]:
     """``p`` after one undamped Gauss-Newton step on the readings ``used`` (N,) bool: for an
     iteration that changes the problem a little each round from a converged fit (the reduction's
     base values) and is solved in full at its end.  With a-priori rows, one damped step with the
-    weights iterated to the data (as :func:`refine`)."""
-    return gauss_newton(problem, p, used)[0]
+    weights iterated to the data (as :func:`refine`).
 
-
-def gauss_newton(problem: Problem, p: np.ndarray, used: np.ndarray) -> tuple[np.ndarray, Linearised | None]:
-    """:func:`gauss_newton_step`, and when every reading is used (and no a-priori rows) the
-    linearisation at the new parameters: the residuals carried along the step (exact to second
-    order in it) and the Jacobian of the step's start, for a step so small (the reduction's last,
-    below 1e-10 rad: :func:`_small_step`) that the statistics at the end need no new model
-    evaluation."""
+    Also, when every reading is used (and no a-priori rows) and the step is so small (below 1e-10
+    rad: :func:`_small_step`) that the statistics at its end need no new model evaluation, the
+    linearisation there: the residuals carried along the step (exact to second order in it) and
+    the Jacobian of the step's start; else None."""
     if problem.apriori.rows():
         return refine(problem, p, used, max_iter=1)[0], None
     idx = np.asarray(used).nonzero()[0]
