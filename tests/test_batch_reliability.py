@@ -360,3 +360,40 @@ def test_combine_days_gets_the_archive_variometer_data(tmp_path: Path) -> None:
     assert rec["set"] == "2 sets combined" and rec["status"] == "converged"
     assert "variometer data from" in rec["warnings"]
     assert float(rec["D"]) == pytest.approx(evaluate(full).D, abs=2e-4)
+
+
+@pytest.mark.parametrize("orientation", ["HEZ", "XYZ"])
+def test_set_summary_survives_the_resume_file(orientation: str) -> None:
+    """A set's summary written to and read back from the resume file's JSON is the same summary:
+    the values of the typed result, NaN where unknown, the time to the millisecond."""
+    from diflux.archive.resume import summary_from_json, summary_json
+    from diflux.evaluation.evaluate import evaluate
+    from diflux.evaluation.tables import SetSummary
+
+    s, truth = simulate_session(seed=7, orientation=orientation, start=1535528520.0004)
+    s["theodolite"], s["fluxgate"] = "T010B", "FG-1"
+    res = evaluate(s)
+    summary = SetSummary.of(res, s)
+    assert (summary.station, summary.instrument, summary.time) == ("WIC", "T010B/FG-1", 1535528520.0)
+    assert summary.baseline is not None and summary.baseline.values == res.baseline.values
+    tol = (0.5, 0.01 if orientation == "HEZ" else 0.5, 0.5)  # nT, deg (DB) or nT (YB), nT
+    for got, want, t in zip(summary.blv_set().values, truth_values(truth), tol, strict=True):
+        assert abs(got - want) < t
+    doc = json.loads(json.dumps(summary_json(summary)))
+    back = summary_from_json(doc)
+    assert summary_json(back) == doc and back.time == summary.time
+    assert (back.delta, back.std_s_offset, back.baseline.values) == (
+        summary.delta,
+        summary.std_s_offset,
+        summary.baseline.values,
+    )
+    no_base = SetSummary.of(evaluate(simulate_session(seed=7, with_variometer=False)[0]))
+    assert summary_from_json(json.loads(json.dumps(summary_json(no_base)))).baseline is None
+    for bad in ({}, {**doc, "std": None}, {**doc, "H": "x"}, {**doc, "baseline": {"orientation": "HEZ"}}):
+        with pytest.raises((KeyError, TypeError, ValueError)):
+            summary_from_json(bad)
+
+
+def truth_values(truth) -> tuple[float, float, float]:
+    """The base values of a simulated set's truth (HB nT, DB deg, ZB nT; XB, YB, ZB nT for XYZ)."""
+    return (truth.HB, truth.DB, truth.ZB)

@@ -8,44 +8,30 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from diflux.core.time import parse_seconds
 from diflux.errors import InputError
 from diflux.io.blv import (
     Blv,
     BlvObserved,
+    BlvSet,
     adopt_linear,
     blv_from_results,
-    blv_sets,
     format_blv,
     parse_blv,
 )
 
 
 def _results():
-    """Three set summaries as a batch keeps them (JSON; HEZ base values), one of 2017."""
+    """Three evaluated sets as a BLV file takes them (HEZ base values, D in degrees), one of 2017."""
     return [
-        {
-            "reference_time": "2018-08-29T07:42:00Z",
-            "H": 21031.7,
-            "F": 48622.8,
-            "baseline": {"orientation": "HEZ", "H": 25.34, "D": 4.2497335, "Z": -19.34},
-        },
-        {
-            "reference_time": "2018-03-01T10:00:00Z",
-            "H": 21035.1,
-            "F": 48624.8,
-            "baseline": {"orientation": "HEZ", "H": 24.0, "D": 4.25, "Z": -18.0},
-        },
-        {
-            "reference_time": "2017-12-31T10:00:00Z",
-            "H": 1.0,
-            "F": 1.0,
-            "baseline": {"orientation": "HEZ", "H": 0.0, "D": 0.0, "Z": 0.0},
-        },
+        BlvSet(parse_seconds("2018-08-29T07:42:00Z"), "HEZ", (25.34, 4.2497335, -19.34), 21031.7, 48622.8),
+        BlvSet(parse_seconds("2018-03-01T10:00:00Z"), "HEZ", (24.0, 4.25, -18.0), 21035.1, 48624.8),
+        BlvSet(parse_seconds("2017-12-31T10:00:00Z"), "HEZ", (0.0, 0.0, 0.0), 1.0, 1.0),
     ]
 
 
 def test_writer_layout_and_round_trip():
-    blv = blv_from_results(blv_sets(_results()), "WIC", year=2018)
+    blv = blv_from_results(_results(), "WIC", year=2018)
     text = format_blv(blv)
     lines = text.split("\r\n")
     assert lines[0] == "HDZF 21033 48624 WIC 2018"
@@ -127,27 +113,15 @@ def test_bad_input_names_file_and_line(text, message):
 
 def test_from_results_needs_base_values_and_one_orientation():
     with pytest.raises(InputError, match="base values"):
-        blv_from_results(blv_sets([{"reference_time": "2018-01-01T00:00:00Z"}]), "WIC")
-    mixed = _results()[:1] + [
-        {
-            "reference_time": "2018-05-01T00:00:00Z",
-            "baseline": {"orientation": "XYZ", "X": 1.0, "Y": 2.0, "Z": 3.0},
-        }
-    ]
+        blv_from_results([], "WIC")
+    mixed = [*_results()[:1], BlvSet(parse_seconds("2018-05-01T00:00:00Z"), "XYZ", (1.0, 2.0, 3.0))]
     with pytest.raises(InputError, match="mixed"):
-        blv_from_results(blv_sets(mixed), "WIC")
+        blv_from_results(mixed, "WIC")
 
 
 def test_xyz_and_no_adoption():
-    res = [
-        {
-            "reference_time": "2019-02-01T00:00:00Z",
-            "H": 2.0,
-            "F": 3.0,
-            "baseline": {"orientation": "XYZ", "X": 10.0, "Y": -5.5, "Z": 1.25},
-        }
-    ]
-    b = parse_blv(format_blv(blv_from_results(blv_sets(res), "ngk", adopt="none")), "x")
+    res = [BlvSet(parse_seconds("2019-02-01T00:00:00Z"), "XYZ", (10.0, -5.5, 1.25), 2.0, 3.0)]
+    b = parse_blv(format_blv(blv_from_results(res, "ngk", adopt="none")), "x")
     assert b.components == "XYZF" and b.station == "NGK"
     assert (b.observed[0].a, b.observed[0].b) == (10.0, -5.5)
     assert all(math.isnan(a.a) for a in b.adopted)

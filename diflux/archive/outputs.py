@@ -9,11 +9,15 @@ from __future__ import annotations
 
 import json
 import re
+from collections.abc import Sequence
 from pathlib import Path
 
+from diflux.evaluation.tables import SetSummary
 from diflux.io.atomic import atomic_write_text
-from diflux.io.blv import blv_from_results, blv_sets, write_blv
+from diflux.io.blv import blv_from_results, write_blv
 from diflux.io.outpath import check_output_file, check_station_code, contained
+
+from .sets import Outcome
 
 __all__ = ["blv_name", "blv_groups", "write_blvs", "write_plots"]
 
@@ -35,22 +39,27 @@ def _pattern_folder(pattern: str) -> Path:
     return Path(head).parent if head and not head.endswith("/") else Path(head or ".")
 
 
-def blv_groups(rows: list[dict], station: str | None) -> tuple[dict[tuple[str, int], list[dict]], set]:
-    """Summaries by (station code, year), and the codes the sets carry themselves.
+def blv_groups(
+    sets: Sequence[Outcome], station: str | None
+) -> tuple[dict[tuple[str, int], list[Outcome]], set[str]]:
+    """Outcomes with a summary by (station code, year), and the codes the sets carry themselves.
 
     ``station`` (``--station``) names sets without a code; it never merges stations.
     """
-    own = {r.get("station") for r in rows} - {None, "", "XXX"}
-    groups: dict[tuple[str, int], list[dict]] = {}
-    for r in rows:
-        code = (r.get("station") if len(own) > 1 else None) or station or r.get("station") or "XXX"
-        groups.setdefault((code, int(str(r["reference_time"])[:4])), []).append(r)
+    own = {o.summary.station for o in sets if o.summary is not None} - {"", "XXX"}
+    groups: dict[tuple[str, int], list[Outcome]] = {}
+    for o in sets:
+        s = o.summary
+        if s is None:
+            continue
+        code = (s.station if len(own) > 1 else None) or station or s.station or "XXX"
+        groups.setdefault((code, s.year), []).append(o)
     return groups, own
 
 
 def write_blvs(
     pattern: str,
-    rows: list[dict],
+    sets: Sequence[Outcome],
     station: str | None,
     *,
     method: str = "spline",
@@ -59,14 +68,14 @@ def write_blvs(
     """One IBFV file per station and year, and notes; all names checked before the first is
     written.
 
-    ``rows``: the results-table rows (``method`` spline, poly or mean: adopted as by ``diflux
-    baseline`` from the rows of the station, every year helping the fit at the year's ends,
-    with the register ``register`` or the default one of :func:`register_for`) or, for
-    ``method`` linear, the summaries (adopted linearly between days).
+    ``sets``: the outcomes of the sets with base values.  ``method`` spline, poly or mean: adopted
+    as by ``diflux baseline`` from the table rows of the station, every year helping the fit at
+    the year's ends, with the register ``register`` or the default one of :func:`register_for`;
+    ``method`` linear: from their summaries, adopted linearly between days.
     """
-    if not rows:
+    if not sets:
         return [], []
-    groups, _ = blv_groups(rows, station)
+    groups, _ = blv_groups(sets, station)
     n_st = len({c for c, _ in groups})
     n_y = len({y for _, y in groups})
     folder = _pattern_folder(pattern)
@@ -80,9 +89,10 @@ def write_blvs(
     notes: list[str] = []
     for name, code, y, group in planned:
         if method == "linear":
-            blv = blv_from_results(blv_sets(group), code, year=y)
+            observed = [b for b in (o.summary.blv_set() for o in group if o.summary is not None) if b]
+            blv = blv_from_results(observed, code, year=y)
         else:
-            of_station = [r for (c, _), g in groups.items() if c == code for r in g]
+            of_station = [o.row for (c, _), g in groups.items() if c == code for o in g]
             blv = _adopted(of_station, code, y, method, register, notes)
         write_blv(name, blv)
         names.append(name)
@@ -105,15 +115,15 @@ def _adopted(rows: list[dict], code: str, year: int, method: str, register, note
     return blv
 
 
-def write_plots(out: Path, rows: list[dict]) -> list[str]:
+def write_plots(out: Path, sets: Sequence[SetSummary]) -> list[str]:
     """Instrument and base-value histories of the archive (PNG + history.json) in ``out``."""
     from diflux.reporting import plots as pl  # matplotlib only when plots are asked for
 
     out.mkdir(parents=True, exist_ok=True)
-    rows = sorted(rows, key=lambda r: str(r.get("reference_time")))
-    data = {"instrument_history": pl.instrument_history(rows, out / "instrument_history.png")}
+    sets = sorted(sets, key=lambda s: s.time)
+    data = {"instrument_history": pl.instrument_history(sets, out / "instrument_history.png")}
     names = [out / "instrument_history.png"]
-    with_base = [r for r in rows if r.get("baseline")]
+    with_base = [s for s in sets if s.baseline is not None]
     if with_base:
         data["baseline_history"] = pl.baseline_history(with_base, out / "baseline_history.png")
         names.append(out / "baseline_history.png")

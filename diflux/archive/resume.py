@@ -1,9 +1,12 @@
 """What earlier runs evaluated: a rerun of ``diflux batch`` skips sets with the same inputs.
 
 Beside the results table ``OUT`` lives ``.OUT.diflux-resume.jsonl``: one JSON line per
-task (file, or day of files) evaluated, ``{"key": ..., "outcomes": [[row, summary], ...]}``,
-appended and flushed as each task finishes, so that a run that is killed keeps what it
-did.  The key is a SHA-256 over the diflux version, the options that change the results
+task (file, or day of files) evaluated, ``{"key": ..., "outcomes": [[row, summary], ...]}``:
+the results-table row and, for a converged set, its :class:`~diflux.evaluation.tables.SetSummary`
+as ``{"reference_time", "H", "F", "baseline", "delta", "epsilon", "s_offset", "std": {"delta",
+"epsilon", "s_offset"}, "station", "instrument"}`` (null where unknown; null for no summary).
+Lines are appended and flushed as each task finishes, so that a run that is killed keeps what
+it did.  The key is a SHA-256 over the diflux version, the options that change the results
 (station, keep-all, combine-days, the variometer files with their size and modification
 time) and each input file's absolute path, size and modification time (ns): change any of
 them and the set is evaluated again.  A damaged line (a run killed mid-line) is ignored.
@@ -15,16 +18,22 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import math
+from collections.abc import Mapping
 from importlib.metadata import version
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
+from diflux.core.time import format_iso, parse_seconds
 from diflux.errors import DifluxError
+from diflux.evaluation.results import BaseValueResult
+from diflux.evaluation.tables import SetSummary
+from diflux.guidance.live import finite
 from diflux.io.atomic import atomic_write_text
 
 from .sets import Outcome, Task
 
-__all__ = ["ResumeLog", "options_key", "task_key"]
+__all__ = ["ResumeLog", "options_key", "task_key", "summary_json", "summary_from_json"]
 
 
 def _stat(path: str) -> list:
@@ -64,7 +73,7 @@ class ResumeLog:
                 for line in fh:
                     try:
                         rec = json.loads(line)
-                        out[str(rec["key"])] = [Outcome(r, s) for r, s in rec["outcomes"]]
+                        out[str(rec["key"])] = [Outcome(r, summary_from_json(s)) for r, s in rec["outcomes"]]
                     except (ValueError, KeyError, TypeError):
                         continue  # a line cut by a kill: that task is evaluated again
         except OSError:
@@ -103,4 +112,66 @@ class ResumeLog:
 
 
 def _line(key: str, outcomes: list[Outcome]) -> str:
-    return json.dumps({"key": key, "outcomes": [[o.row, o.summary] for o in outcomes]}) + "\n"
+    doc = {"key": key, "outcomes": [[o.row, summary_json(o.summary)] for o in outcomes]}
+    return json.dumps(doc) + "\n"
+
+
+def summary_json(s: SetSummary | None) -> dict[str, Any] | None:
+    """The JSON of a set's summary in the resume file (None stays None; NaN is null)."""
+    if s is None:
+        return None
+    return {
+        "reference_time": format_iso(s.time),
+        "H": finite(s.H),
+        "F": finite(s.F),
+        "baseline": s.baseline.as_dict() if s.baseline is not None else None,  # the JSON edge
+        "delta": finite(s.delta),
+        "epsilon": finite(s.epsilon),
+        "s_offset": finite(s.s_offset),
+        "std": {
+            "delta": finite(s.std_delta),
+            "epsilon": finite(s.std_epsilon),
+            "s_offset": finite(s.std_s_offset),
+        },
+        "station": s.station,
+        "instrument": s.instrument,
+    }
+
+
+def summary_from_json(doc: Mapping[str, Any] | None) -> SetSummary | None:
+    """A summary read back from the resume file; KeyError, TypeError or ValueError when the
+    record is not one (the task is then evaluated again)."""
+    if doc is None:
+        return None
+    std = doc["std"]
+    return SetSummary(
+        round(parse_seconds(doc["reference_time"]) * 1e3) / 1e3,
+        _nan(doc["H"]),
+        _nan(doc["F"]),
+        _nan(doc["delta"]),
+        _nan(doc["epsilon"]),
+        _nan(doc["s_offset"]),
+        _nan(std["delta"]),
+        _nan(std["epsilon"]),
+        _nan(std["s_offset"]),
+        _baseline(doc["baseline"]),
+        str(doc["station"]),
+        str(doc["instrument"]),
+    )
+
+
+def _baseline(doc: Mapping[str, Any] | None) -> BaseValueResult | None:
+    """Base values from their JSON (:meth:`BaseValueResult.as_dict`)."""
+    if doc is None:
+        return None
+    keys = ("H", "D", "Z") if doc["orientation"] == "HEZ" else ("X", "Y", "Z")
+    values = (_nan(doc[keys[0]]), _nan(doc[keys[1]]), _nan(doc[keys[2]]))
+    std = doc["std"]
+    return BaseValueResult(
+        str(doc["orientation"]), values, (_nan(std[keys[0]]), _nan(std[keys[1]]), _nan(std[keys[2]]))
+    )
+
+
+def _nan(x: Any) -> float:
+    """A JSON number as a float; null is NaN."""
+    return math.nan if x is None else float(x)

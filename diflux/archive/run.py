@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Protocol
 
 from diflux.errors import InputError
+from diflux.evaluation.tables import SetSummary
 from diflux.io.outpath import check_output_dir, check_output_file, check_station_code
 from diflux.io.results_csv import ResultsWriter
 from diflux.io.station import load_station
@@ -145,14 +146,14 @@ def run_batch(opt: BatchOptions, progress: ProgressSink | None = None) -> BatchS
 @dataclass
 class _Tally:
     """What a run has gathered so far: sets evaluated, failure messages, tasks taken from the
-    resume file, the summaries of the converged sets (for BLV and plots) and the table rows
-    with base values (for the adopted baselines)."""
+    resume file, the summaries of the converged sets (for the plots) and the outcomes of those
+    with base values (for the BLV files: the adoption reads their table rows)."""
 
     sets: int = 0
     reused: int = 0
     failures: list[str] = field(default_factory=list)
-    summaries: list[dict] = field(default_factory=list)
-    based: list[dict] = field(default_factory=list)
+    summaries: list[SetSummary] = field(default_factory=list)
+    based: list[Outcome] = field(default_factory=list)
 
     def add(self, o: Outcome) -> None:
         """Count one set's outcome."""
@@ -161,27 +162,26 @@ class _Tally:
             self.failures.append(o.row["error"])
         if o.summary is not None:
             self.summaries.append(o.summary)
-            if o.summary.get("baseline"):
-                self.based.append(o.row)
+            if o.summary.baseline is not None:
+                self.based.append(o)
 
 
 def _finish(opt: BatchOptions, tally: _Tally, duplicates: list[str], t0: float) -> BatchSummary:
     """BLV files and plots after the table, and the summary (``t0``: the start, perf_counter s)."""
-    summaries = tally.summaries
-    with_base = [b for b in summaries if b.get("baseline")]
     notes = []
-    if opt.blv and with_base:
-        _, own = blv_groups(with_base, opt.station)
+    blv_files: list[str] = []
+    if opt.blv and tally.based:
+        _, own = blv_groups(tally.based, opt.station)
         if opt.station and len(own) > 1:
             notes.append(
                 f"the sets are of {len(own)} stations ({', '.join(sorted(own))}): "
                 f"--station {opt.station} used only for sets without a code"
             )
-    blv_files: list[str] = []
-    if opt.blv:
-        rows = with_base if opt.method == "linear" else tally.based
-        blv_files, more = write_blvs(opt.blv, rows, opt.station, method=opt.method, register=opt.station_file)
+        blv_files, more = write_blvs(
+            opt.blv, tally.based, opt.station, method=opt.method, register=opt.station_file
+        )
         notes += more
+    summaries = tally.summaries
     plot_files = write_plots(Path(opt.plots), summaries) if opt.plots and summaries else []
     return BatchSummary(
         sets=tally.sets,

@@ -16,7 +16,7 @@ from diflux.errors import DifluxError, InputError, clip
 from diflux.evaluation.evaluate import evaluate
 from diflux.evaluation.legacy import magpy_to_session, read_usgs_json, read_xlsm
 from diflux.evaluation.results import EvaluationResult
-from diflux.evaluation.tables import result_row
+from diflux.evaluation.tables import SetSummary, result_row
 from diflux.io.detect import detect_di_format
 from diflux.io.loader import load_file
 from diflux.io.magpy_di import read_magpy_di
@@ -38,16 +38,13 @@ __all__ = [
     "station_code",
 ]
 
-#: the summary fields BLV files and history plots need of a result
-_SUMMARY_KEYS = ("reference_time", "H", "F", "baseline", "delta", "epsilon", "s_offset")
-
 
 @dataclass(frozen=True)
 class Outcome:
     """One set's results-table row and, when it converged, its summary for BLV and plots."""
 
     row: dict
-    summary: dict | None = None
+    summary: SetSummary | None = None
 
 
 @dataclass(frozen=True)
@@ -140,21 +137,10 @@ def station_code(session: dict) -> str:
 def _outcome(
     source: str, set_name: str, result: EvaluationResult, session: dict, notes: list[str]
 ) -> Outcome:
-    """The table row and the summary of one evaluated set; ``notes`` go before its warnings.
-
-    Both are JSON (the results table and the resume file): the row is read off the typed
-    result, the summary is the JSON of its values, made here, once, at that edge."""
+    """The table row and, when it converged, the summary of one evaluated set; ``notes`` go
+    before its warnings.  The row is the results table's (JSON-ready), read off the typed result."""
     row = result_row(source, result, set_name, session=session, notes=notes)
-    if not result.converged:
-        return Outcome(row)
-    values = result.values_json()
-    summary = {k: values.get(k) for k in _SUMMARY_KEYS}
-    summary["std"] = {k: values["std"][k] for k in ("delta", "epsilon", "s_offset")}
-    summary["station"] = station_code(session)
-    summary["instrument"] = (
-        "/".join(str(session[k]) for k in ("theodolite", "fluxgate") if session.get(k)) or "instrument"
-    )
-    return Outcome(row, summary)
+    return Outcome(row, SetSummary.of(result, session) if result.converged else None)
 
 
 def _failed(source: str, err: BaseException, set_name: str = "", what: str = "evaluation failed") -> Outcome:

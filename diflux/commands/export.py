@@ -282,6 +282,7 @@ def _plots(results: list[tuple[str, EvaluationResult]], out: Path) -> None:
     File names start with the session file's name; sessions of the same name (every
     ``diflux train`` run writes ``session.json``) get their folder's name in front.
     """
+    from diflux.evaluation.tables import SetSummary
     from diflux.io.session import load_session
     from diflux.reporting import plots
 
@@ -294,11 +295,9 @@ def _plots(results: list[tuple[str, EvaluationResult]], out: Path) -> None:
             "normality": plots.residual_normality(r, out / f"{stem}_qq.png"),
         }
         write_text(out / f"{stem}_plots.json", json.dumps(data, indent=1))
-        raw = load_session(p).raw
-        inst = "/".join(str(raw.get(k)) for k in ("theodolite", "fluxgate") if raw.get(k))
-        rows.append({**r.values_json(), "instrument": inst or "instrument"})  # history.json rows
+        rows.append(SetSummary.of(r, load_session(p).raw))  # the history plots' sets
     if len(rows) > 1:
-        rows.sort(key=lambda r: str(r.get("reference_time")))
+        rows.sort(key=lambda s: s.time)
         hist = {
             "instrument_history": plots.instrument_history(rows, out / "instrument_history.png"),
             "baseline_history": plots.baseline_history(rows, out / "baseline_history.png"),

@@ -1,22 +1,25 @@
-"""The typed result as the output tables take it: a results-table row and a BLV set.
+"""The typed result as the output tables take it: a results-table row, a BLV set, a set summary.
 
 :func:`result_row` is one row of :mod:`diflux.io.results_csv` (CSV or JSON lines), :func:`blv_set`
-one observed set of :mod:`diflux.io.blv`.  Both read the :class:`EvaluationResult` by attribute;
-the writers of :mod:`diflux.io` serialise (that layer does not know the result type).
+one observed set of :mod:`diflux.io.blv`, :class:`SetSummary` what a batch keeps of a set for its
+BLV files and history plots.  All read the :class:`EvaluationResult` by attribute; the writers of
+:mod:`diflux.io` serialise (that layer does not know the result type).
 Degrees and nT throughout, as in the result.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
 from typing import Any
 
-from diflux.core.time import format_iso
-from diflux.evaluation.results import EvaluationResult
+from diflux.core.time import format_iso, utc_datetime
+from diflux.evaluation.results import BaseValueResult, EvaluationResult
 from diflux.io.blv import BlvSet
 from diflux.io.results_csv import VALUES, cell, session_columns
 
-__all__ = ["result_row", "blv_set"]
+__all__ = ["result_row", "blv_set", "SetSummary"]
 
 
 def result_row(
@@ -58,8 +61,65 @@ def result_row(
 def blv_set(result: EvaluationResult) -> BlvSet | None:
     """The set a BLV file takes of an evaluation (its base values, H and F); None without
     base values (no variometer data)."""
-    b = result.baseline
+    return _blv_set(result.session.reference_time, result.baseline, float(result.H), float(result.F))
+
+
+def _blv_set(time: float, b: BaseValueResult | None, H: float, F: float) -> BlvSet | None:
+    """The BLV set of base values ``b`` at ``time`` (s since the epoch, UTC); H, F in nT."""
     if b is None:
         return None
     values = (float(b.values[0]), float(b.values[1]), float(b.values[2]))
-    return BlvSet(result.session.reference_time, str(b.orientation), values, float(result.H), float(result.F))
+    return BlvSet(time, str(b.orientation), values, H, F)
+
+
+@dataclass(frozen=True)
+class SetSummary:
+    """What a batch keeps of one evaluated set for its BLV files and history plots (and records in
+    its resume file): the reference time (s since the epoch, UTC, to the millisecond as the files
+    give it), H and F (nT), the collimation ``delta``, ``epsilon`` (deg) and the fluxgate offset
+    ``s_offset`` (nT) with their standard errors, the base values (None without variometer data),
+    the station code ('' when none) and the instrument (``theodolite/fluxgate``).  NaN: unknown."""
+
+    time: float
+    H: float
+    F: float
+    delta: float
+    epsilon: float
+    s_offset: float
+    std_delta: float = math.nan
+    std_epsilon: float = math.nan
+    std_s_offset: float = math.nan
+    baseline: BaseValueResult | None = None
+    station: str = ""
+    instrument: str = "instrument"
+
+    @classmethod
+    def of(cls, result: EvaluationResult, session: Mapping | None = None) -> SetSummary:
+        """The summary of an evaluated set; ``session`` (its session mapping) gives the station
+        code and the instrument."""
+        raw = session or {}
+        instrument = "/".join(str(raw[k]) for k in ("theodolite", "fluxgate") if raw.get(k))
+        a, ins = result.absolute, result.instrument
+        return cls(
+            round(result.session.reference_time * 1e3) / 1e3,
+            float(a.H),
+            float(a.F),
+            float(ins.delta),
+            float(ins.epsilon),
+            float(ins.s_offset),
+            float(ins.std_delta),
+            float(ins.std_epsilon),
+            float(ins.std_s_offset),
+            result.baseline,
+            session_columns(session)["station"],
+            instrument or "instrument",
+        )
+
+    @property
+    def year(self) -> int:
+        """The UTC year of the reference time."""
+        return utc_datetime(self.time).year
+
+    def blv_set(self) -> BlvSet | None:
+        """The set a BLV file takes of it (as :func:`blv_set`); None without base values."""
+        return _blv_set(self.time, self.baseline, self.H, self.F)

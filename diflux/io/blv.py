@@ -23,15 +23,14 @@ from __future__ import annotations
 
 import calendar
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from diflux.core.schema import finite_number
-from diflux.core.time import parse_seconds, utc_datetime
+from diflux.core.time import utc_datetime
 from diflux.errors import InputError
 from diflux.io.atomic import atomic_write_bytes
 
@@ -45,7 +44,6 @@ __all__ = [
     "write_blv",
     "BlvSet",
     "blv_from_results",
-    "blv_sets",
     "adopt_linear",
 ]
 
@@ -306,35 +304,6 @@ class BlvSet:
     H: float = math.nan
     F: float = math.nan
     pillar_difference: float = math.nan
-
-    @classmethod
-    def from_summary(cls, summary: Mapping[str, Any]) -> BlvSet | None:
-        """The set of a JSON summary (a batch's, as its resume file keeps it): ``reference_time``
-        (ISO 8601), ``baseline`` (``{H, D, Z}`` or ``{X, Y, Z}``), ``H``, ``F`` and optionally
-        ``pillar_difference``; None without base values or time."""
-        b, t = summary.get("baseline"), summary.get("reference_time")
-        if not b or not t:
-            return None
-        keys = ("X", "Y", "Z") if "X" in b else ("H", "D", "Z")
-        a, bb, z = (float(b[k]) for k in keys)
-
-        def num(key: str) -> float:
-            v = summary.get(key)
-            return math.nan if v is None else float(v)
-
-        return cls(
-            parse_seconds(t),
-            "XYZ" if "X" in b else "HEZ",
-            (a, bb, z),
-            num("H"),
-            num("F"),
-            num("pillar_difference"),
-        )
-
-
-def blv_sets(summaries: Iterable[Mapping[str, Any]]) -> list[BlvSet]:
-    """The sets of JSON summaries (:meth:`BlvSet.from_summary`) that have base values."""
-    return [s for s in map(BlvSet.from_summary, summaries) if s is not None]
 
 
 def blv_from_results(

@@ -12,9 +12,9 @@ is given:
   instrument.
 * :func:`baseline_history` base values over time with their error bars (seed fig. 3b).
 
-The residual plots take an :class:`EvaluationResult` (read by attribute) or its ``as_dict()``
-mapping as read back from a results file; the history plots take such mappings (plus
-``instrument``), one per set.
+The residual plots take an :class:`EvaluationResult` (read by attribute) or its JSON mapping
+(``diflux evaluate --json``) as read back from a file; the history plots take one
+:class:`~diflux.evaluation.tables.SetSummary` per set.
 """
 
 from __future__ import annotations
@@ -26,7 +26,9 @@ from typing import Any
 
 import numpy as np
 
+from diflux.core.time import format_iso
 from diflux.evaluation.results import EvaluationResult
+from diflux.evaluation.tables import SetSummary
 from diflux.io.atomic import atomic_savefig
 
 __all__ = ["residual_azimuth", "residual_normality", "instrument_history", "baseline_history", "fit_cos2phi"]
@@ -231,19 +233,19 @@ def residual_normality(
     return data
 
 
-def _times(rows: Sequence[Mapping]) -> np.ndarray:
-    return np.array([np.datetime64(str(r.get("reference_time", "")).rstrip("Z"), "s") for r in rows])
+def _times(texts: Sequence[str]) -> np.ndarray:
+    """datetime64[s] of ISO 8601 UTC texts."""
+    return np.array([np.datetime64(str(x).rstrip("Z"), "s") for x in texts])
 
 
-def instrument_history(rows: Sequence[Mapping], path: str | Path | None = None) -> dict:
+def instrument_history(sets: Sequence[SetSummary], path: str | Path | None = None) -> dict:
     """delta and epsilon (arcmin) and S offset (nT) over time, one series per ``instrument``."""
     series: dict[str, dict] = {}
-    for r in rows:
-        if r.get("delta") is None:
+    for s in sets:
+        if not math.isfinite(s.delta):
             continue
-        key = str(r.get("instrument") or "instrument")
         d = series.setdefault(
-            key,
+            s.instrument or "instrument",
             {
                 "time": [],
                 "delta": [],
@@ -254,17 +256,17 @@ def instrument_history(rows: Sequence[Mapping], path: str | Path | None = None) 
                 "std_s_offset": [],
             },
         )
-        std = r.get("std") or {}
-        d["time"].append(str(r.get("reference_time")))
-        for k, f in (("delta", 60.0), ("epsilon", 60.0), ("s_offset", 1.0)):
-            d[k].append(_nan(r.get(k)) * f)
-            d[f"std_{k}"].append(_nan(std.get(k)) * f)
+        d["time"].append(format_iso(s.time))
+        values = (("delta", s.delta, s.std_delta, 60.0), ("epsilon", s.epsilon, s.std_epsilon, 60.0))
+        for k, v, sv, f in (*values, ("s_offset", s.s_offset, s.std_s_offset, 1.0)):
+            d[k].append(v * f)
+            d[f"std_{k}"].append(sv * f)
     data = {"units": {"delta": "arcmin", "epsilon": "arcmin", "s_offset": "nT"}, "series": series}
     if path is not None:
         plt = _plt()
         fig, axes = plt.subplots(3, 1, figsize=(7, 6), dpi=100, sharex=True)
         for name, d in series.items():
-            t = _times([{"reference_time": x} for x in d["time"]]).astype("datetime64[s]").astype(object)
+            t = _times(d["time"]).astype(object)
             for ax, k, lab in zip(
                 axes,
                 ("delta", "epsilon", "s_offset"),
@@ -286,30 +288,37 @@ def instrument_history(rows: Sequence[Mapping], path: str | Path | None = None) 
     return data
 
 
-def baseline_history(rows: Sequence[Mapping], path: str | Path | None = None) -> dict:
-    """Base values over time with their standard errors (D in arcmin), as seed fig. 3b."""
-    good = [r for r in rows if r.get("baseline")]
-    xyz = bool(good) and "X" in good[0]["baseline"]
-    keys = ("X", "Y", "Z") if xyz else ("H", "D", "Z")
-    scale = {"D": 60.0}
+def _components(orientation: str) -> tuple[str, str, str]:
+    """The names of the base values of a frame: HEZ (H, D, Z) or XYZ (X, Y, Z)."""
+    return ("X", "Y", "Z") if orientation == "XYZ" else ("H", "D", "Z")
+
+
+def baseline_history(sets: Sequence[SetSummary], path: str | Path | None = None) -> dict:
+    """Base values over time with their standard errors (D in arcmin), as seed fig. 3b; the
+    frame (HEZ or XYZ) is the first set's: of a set in the other frame only Z is shown."""
+    good = [s for s in sets if s.baseline is not None]
+    orientation = "XYZ" if good and good[0].baseline.orientation == "XYZ" else "HEZ"
+    keys = _components(orientation)
     data: dict = {
-        "orientation": "XYZ" if xyz else "HEZ",
+        "orientation": orientation,
         "time": [],
         "units": {k: ("arcmin" if k == "D" else "nT") for k in keys},
     }
     for k in keys:
         data[k], data[f"std_{k}"] = [], []
-    for r in good:
-        b = r["baseline"]
-        std = b.get("std") or {}
-        data["time"].append(str(r.get("reference_time")))
+    for s in good:
+        b = s.baseline
+        names = _components(b.orientation)
+        values, std = dict(zip(names, b.values, strict=True)), dict(zip(names, b.std, strict=True))
+        data["time"].append(format_iso(s.time))
         for k in keys:
-            data[k].append(_nan(b.get(k)) * scale.get(k, 1.0))
-            data[f"std_{k}"].append(_nan(std.get(k)) * scale.get(k, 1.0))
+            f = 60.0 if k == "D" else 1.0
+            data[k].append(values.get(k, math.nan) * f)
+            data[f"std_{k}"].append(std.get(k, math.nan) * f)
     if path is not None:
         plt = _plt()
         fig, axes = plt.subplots(3, 1, figsize=(7, 6), dpi=100, sharex=True)
-        t = _times(good).astype("datetime64[s]").astype(object) if good else []
+        t = _times(data["time"]).astype(object) if good else []
         for ax, k in zip(axes, keys, strict=True):
             ax.errorbar(t, data[k], yerr=np.nan_to_num(data[f"std_{k}"]), fmt="o", ms=3, capsize=2)
             ax.set_ylabel(f"{k} base ({data['units'][k]})")
