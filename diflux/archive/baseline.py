@@ -398,7 +398,7 @@ def _is_code(text: str) -> bool:
 
 
 def sets_from_rows(rows: Iterable[Mapping], register: StationProfile | None = None) -> list[BaseValueSet]:
-    """Sets from results-table rows (:func:`diflux.io.results_csv.result_row`, as ``diflux
+    """Sets from results-table rows (:func:`diflux.evaluation.tables.result_row`, as ``diflux
     batch`` writes them), reduced to the reference pillar exactly as :func:`read_base_values`
     does for a table read back; failed rows and rows without base values are left out."""
     out = []

@@ -16,13 +16,14 @@ from __future__ import annotations
 import json
 import os
 import re
+import time
 import zlib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from diflux.core.time import format_iso
 from diflux.core.vocabulary import EventType
 from diflux.errors import InputError
 from diflux.io.atomic import fsync_dir
@@ -66,7 +67,8 @@ def encode_line(record: Mapping[str, Any]) -> bytes:
 
 
 def _now_iso() -> str:
-    return datetime.now(UTC).isoformat(timespec="milliseconds").replace("+00:00", "Z")
+    """The UTC time now as ISO 8601 text to the millisecond (``2018-08-29T07:42:00.000Z``)."""
+    return format_iso(time.time(), timespec="milliseconds")
 
 
 class Journal:

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from diflux.core.schema import finite_number
-from diflux.core.time import utc_datetime
+from diflux.core.time import datetime64_from_seconds, day_of_year
 from diflux.errors import InputError
 from diflux.io.atomic import atomic_write_bytes
 
@@ -322,13 +322,14 @@ def blv_from_results(
     """
     if not sets:
         raise InputError("no evaluated set with base values (variometer data) to write")
-    days = [utc_datetime(s.time).timetuple() for s in sets]
-    year = year or days[0].tm_year
+    times = datetime64_from_seconds(np.array([s.time for s in sets], dtype=float))
+    years = (times.astype("datetime64[Y]").astype(np.int64) + 1970).tolist()
+    year = year or years[0]
     comp = None
     obs: list[BlvObserved] = []
     hs, fs = [], []
-    for s, day in zip(sets, days, strict=True):
-        if day.tm_year != year:
+    for s, day, y in zip(sets, day_of_year(times).tolist(), years, strict=True):
+        if y != year:
             continue
         c = "XYZF" if s.orientation == "XYZ" else "HDZF"
         if comp is None:
@@ -336,7 +337,7 @@ def blv_from_results(
         elif c != comp:
             raise InputError(f"mixed base values: {comp} and {c} sets cannot share one BLV file")
         a, b, z = s.values
-        obs.append(BlvObserved(day.tm_yday, a, b * 60.0 if comp == "HDZF" else b, z, s.pillar_difference))
+        obs.append(BlvObserved(day, a, b * 60.0 if comp == "HDZF" else b, z, s.pillar_difference))
         hs += [s.H] if math.isfinite(s.H) else []
         fs += [s.F] if math.isfinite(s.F) else []
     if not obs:
