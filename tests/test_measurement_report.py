@@ -64,14 +64,14 @@ def test_score_has_no_negative_zero():
 def test_plot_is_scaled_to_the_used_readings(tmp_path):
     m, sol = _session_with_a_redo(noise=0.3)
     points = plot_points(m, sol)
-    kinds = [p["kind"] for p in points]
+    kinds = [p.kind for p in points]
     assert kinds.count("superseded") == 1 and kinds.count("used") == len(m.readings) - 1
-    sup = next(p for p in points if p["kind"] == "superseded")
-    used = [p["y"] for p in points if p["kind"] == "used"]
-    assert abs(sup["y"]) > 10  # the misread reading is far off
+    sup = next(p for p in points if p.kind == "superseded")
+    used = [p.y for p in points if p.kind == "used"]
+    assert abs(sup.y) > 10  # the misread reading is far off
     lo, hi = residual_limits(points, sol.sigma_s)
     assert lo <= min(used) and max(used) <= hi  # every used reading is on the plot
-    assert hi - lo < 0.5 * abs(sup["y"])  # and the superseded one does not set the scale
-    assert not lo <= sup["y"] <= hi
+    assert hi - lo < 0.5 * abs(sup.y)  # and the superseded one does not set the scale
+    assert not lo <= sup.y <= hi
     paths = write_outputs(m, sol, tmp_path)
     assert paths["plot"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

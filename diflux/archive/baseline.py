@@ -189,7 +189,9 @@ class AdoptedBaseline:
         return any(f.set is s and component in f.components for f in self.flagged)
 
     def as_report(self) -> dict[str, Any]:
-        """The ``--report`` JSON: adopted days, flagged sets, breaks, fit statistics."""
+        """The ``--report`` JSON: adopted days, flagged sets, breaks, fit statistics (the JSON
+        edge: built only by the writer of ``diflux baseline --report``; read back by
+        :func:`load_adopted_report`)."""
         return _report(self)
 
     def to_blv(self) -> Blv:
@@ -833,7 +835,7 @@ def _report(ab: AdoptedBaseline) -> dict[str, Any]:
                 **{c: _num(v) for c, v in zip(comps, s.values, strict=True)},
                 "std": {c: _num(v) for c, v in zip(comps, s.std, strict=True)},
                 "flagged": [c for c in comps if ab.is_flagged(s, c)],
-                "register": s.register.as_dict() if s.register is not None else {},  # JSON
+                "register": s.register.as_dict() if s.register is not None else {},  # --report edge
             }
             for s in ab.sets
         ],

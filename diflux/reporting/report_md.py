@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import dataclass
+from enum import StrEnum
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -81,10 +83,28 @@ def _no_negative_zero(text: str) -> str:
     return text[1:] if text.startswith("-") and float(text) == 0 else text
 
 
-def plot_points(m: Measurement, sol: Solution) -> list[dict[str, Any]]:
-    """The points of the residual plot: ``x`` azimuth of the telescope (deg, or the reading's
-    index when unknown), ``y`` residual (nT), ``label``, and ``kind``: ``used``, ``flagged``
-    (active but rejected by the solver) or ``superseded`` (replaced by a redo)."""
+class PointKind(StrEnum):
+    """What a point of the residual plot is: a reading the solution used, one active but rejected
+    by the solver, or one replaced by a redo."""
+
+    USED = "used"
+    FLAGGED = "flagged"
+    SUPERSEDED = "superseded"
+
+
+@dataclass(frozen=True)
+class PlotPoint:
+    """One point of the residual plot: ``x`` the azimuth of the telescope (deg, or the reading's
+    index when unknown), ``y`` the residual (nT), the reading's label and its kind."""
+
+    x: float
+    y: float
+    label: str
+    kind: PointKind
+
+
+def plot_points(m: Measurement, sol: Solution) -> list[PlotPoint]:
+    """The points of the residual plot, one per reading with a residual, in reading order."""
     rows = {row.index: row for row in (sol.result.readings if sol.result is not None else ())}
     out = []
     for k, r in enumerate(m.readings):
@@ -92,16 +112,18 @@ def plot_points(m: Measurement, sol: Solution) -> list[dict[str, Any]]:
         if row is None or finite(row.residual) is None:
             continue
         az = finite(row.azimuth)
-        kind = "superseded" if not r.active else ("flagged" if r.id in sol.flagged else "used")
-        x = az if az is not None else float(k)
-        out.append({"x": x, "y": float(row.residual), "label": r.label, "kind": kind})
+        if not r.active:
+            kind = PointKind.SUPERSEDED
+        else:
+            kind = PointKind.FLAGGED if r.id in sol.flagged else PointKind.USED
+        out.append(PlotPoint(az if az is not None else float(k), float(row.residual), r.label, kind))
     return out
 
 
-def residual_limits(points: list[dict[str, Any]], sigma: float | None) -> tuple[float, float]:
+def residual_limits(points: list[PlotPoint], sigma: float | None) -> tuple[float, float]:
     """y-axis range (nT) of the residual plot: the used readings and +-2 sigma_S, with a margin;
     superseded and flagged readings do not stretch it (they are drawn at the edge instead)."""
-    ys = [p["y"] for p in points if p["kind"] == "used"] or [p["y"] for p in points] or [0.0]
+    ys = [p.y for p in points if p.kind == PointKind.USED] or [p.y for p in points] or [0.0]
     top = max(max(ys), 0.0, 2 * sigma if sigma else 0.0)
     bottom = min(min(ys), 0.0, -2 * sigma if sigma else 0.0)
     pad = max(0.15 * (top - bottom), 0.05)
@@ -120,30 +142,30 @@ def residual_plot(m: Measurement, sol: Solution, path: Path) -> Path:
     points = plot_points(m, sol)
     sig = sol.sigma_s
     lo, hi = residual_limits(points, sig)
-    style = {
-        "used": {"marker": "o", "color": "tab:blue", "ls": "none"},
-        "flagged": {"marker": "o", "color": "tab:red", "ls": "none"},
-        "superseded": {"marker": "x", "color": "0.55", "ls": "none", "ms": 7},
+    style: dict[PointKind, dict[str, Any]] = {
+        PointKind.USED: {"marker": "o", "color": "tab:blue", "ls": "none"},
+        PointKind.FLAGGED: {"marker": "o", "color": "tab:red", "ls": "none"},
+        PointKind.SUPERSEDED: {"marker": "x", "color": "0.55", "ls": "none", "ms": 7},
     }
     fig = Figure(figsize=(7, 3.6), dpi=100)
     ax = fig.add_subplot(1, 1, 1)
-    shown: set[str] = set()
+    shown: set[PointKind] = set()
     for p in points:
-        y, extra = p["y"], {}
+        y, extra = p.y, {}
         if not lo <= y <= hi:  # off the scale: a triangle at the edge, value written next to it
-            y = hi if p["y"] > hi else lo
-            extra = {"marker": "^" if p["y"] > hi else "v", "fillstyle": "none"}
-        label = p["kind"] if p["kind"] not in shown else None
-        shown.add(p["kind"])
-        ax.plot([p["x"]], [y], label=label, **{**style[p["kind"]], **extra})
-        text = p["label"] + (f" ({p['y']:+.1f} nT)" if extra else "")
+            y = hi if p.y > hi else lo
+            extra = {"marker": "^" if p.y > hi else "v", "fillstyle": "none"}
+        label = str(p.kind) if p.kind not in shown else None
+        shown.add(p.kind)
+        ax.plot([p.x], [y], label=label, **{**style[p.kind], **extra})
+        text = p.label + (f" ({p.y:+.1f} nT)" if extra else "")
         ax.annotate(
             text,
-            (p["x"], y),
+            (p.x, y),
             fontsize=7,
             xytext=(3, -9 if extra and y == hi else 3),
             textcoords="offset points",
-            color=style[p["kind"]]["color"],
+            color=style[p.kind]["color"],
         )
     ax.axhline(0.0, color="0.3", lw=0.8)
     if sig:
@@ -278,13 +300,19 @@ def write_outputs(
         "report": out / REPORT_FILE,
     }
     atomic_write_text(paths["session"], json.dumps(m.to_session_mapping(), indent=1) + "\n")
-    result = sol.result.as_dict() if sol.result is not None else {}  # the JSON edge
-    if score:
-        result["training"] = score
-    atomic_write_text(paths["result"], json.dumps(result, indent=1) + "\n")
+    atomic_write_text(paths["result"], _result_json(sol.result, score))
     plot = None
     if sol.ok:
         paths["plot"] = residual_plot(m, sol, out / PLOT_FILE)
         plot = PLOT_FILE
     atomic_write_text(paths["report"], markdown(m, sol, score, plot))
     return paths
+
+
+def _result_json(result: EvaluationResult | None, score: dict[str, Any] | None) -> str:
+    """The text of ``result.json``: the ``--json`` mapping of the result (``{}`` without one) with
+    the training score, if any, under ``training``."""
+    doc = result.as_dict() if result is not None else {}  # the JSON edge: result.json
+    if score:
+        doc["training"] = score
+    return json.dumps(doc, indent=1) + "\n"
