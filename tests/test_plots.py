@@ -31,11 +31,11 @@ def test_cos2phi_fit_recovers_a_known_pattern():
 
 def test_magnetic_theodolite_pattern_in_an_evaluation(tmp_path: Path):
     s, _ = simulate_session(scheme="random", seed=5, noise=0.3, repeat=3)
-    clean = evaluate(s, keep_all=True).as_dict()
-    az = np.array([r["azimuth"] for r in clean["readings"]])
+    clean = evaluate(s, keep_all=True)
+    az = clean.azimuth
     for r, a in zip(s["readings"], az, strict=True):  # a theodolite magnetised along one axis
         r["s"] = round(r["s"] + 6.0 * np.cos(np.radians(2 * a)), 2)
-    bad = evaluate(s, keep_all=True).as_dict()
+    bad = evaluate(s, keep_all=True)
     d_bad = plots.residual_azimuth(bad, tmp_path / "bad.png")
     d_ok = plots.residual_azimuth(clean, tmp_path / "ok.png")
     assert d_bad["fit"]["significant"] and d_bad["fit"]["amplitude"] > 1.5  # partly absorbed
@@ -46,11 +46,10 @@ def test_magnetic_theodolite_pattern_in_an_evaluation(tmp_path: Path):
 
 def test_normality(tmp_path: Path):
     s, _ = simulate_session(scheme="random", seed=8, noise=1.0)
-    d = plots.residual_normality(evaluate(s, keep_all=True).as_dict(), tmp_path / "qq.png")
+    d = plots.residual_normality(evaluate(s, keep_all=True), tmp_path / "qq.png")
     assert d["n"] == len(s["readings"]) and d["gaussian"] is True
     assert (tmp_path / "qq.png").read_bytes()[:8] == PNG
-    fake = {"readings": [{"residual": x, "used": True} for x in [0, 0, 0, 0, 0, 0, 0, 50.0]]}
-    assert plots.residual_normality(fake)["gaussian"] is False
+    assert plots.normality(np.array([0, 0, 0, 0, 0, 0, 0, 50.0]))["gaussian"] is False
 
 
 def test_histories_and_export_command(tmp_path: Path):

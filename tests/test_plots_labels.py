@@ -19,7 +19,7 @@ def test_superseded_reading_neither_rejected_nor_scaling_the_axis(tmp_path):
     bad["s"] = bad["s"] + 800.0  # the observer redid this one
     bad["superseded"] = True
     s["readings"].insert(3, bad)
-    res = evaluate(s).as_dict()
+    res = evaluate(s)
     d = plots.residual_azimuth(res, tmp_path / "r.png")
     assert (tmp_path / "r.png").read_bytes()[:8] == PNG
     assert d["superseded"][3] and not d["used"][3] and sum(d["superseded"]) == 1
@@ -31,6 +31,6 @@ def test_superseded_reading_neither_rejected_nor_scaling_the_axis(tmp_path):
 
 def test_fit_legend_says_when_not_significant(tmp_path):
     s, _ = simulate_session(scheme="random", seed=5, noise=0.3, repeat=3)
-    d = plots.residual_azimuth(evaluate(s, keep_all=True).as_dict(), tmp_path / "ok.png")
+    d = plots.residual_azimuth(evaluate(s, keep_all=True), tmp_path / "ok.png")
     assert not d["fit"]["significant"]
     assert any(t.startswith("cos 2phi fit") and t.endswith("(not significant)") for t in d["legend"])

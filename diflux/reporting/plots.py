@@ -12,17 +12,15 @@ is given:
   instrument.
 * :func:`baseline_history` base values over time with their error bars (seed fig. 3b).
 
-The residual plots take an :class:`EvaluationResult` (read by attribute) or its JSON mapping
-(``diflux evaluate --json``) as read back from a file; the history plots take one
+The residual plots take an :class:`EvaluationResult` (read by attribute), the history plots one
 :class:`~diflux.evaluation.tables.SetSummary` per set.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -31,7 +29,14 @@ from diflux.evaluation.results import EvaluationResult
 from diflux.evaluation.tables import SetSummary
 from diflux.io.atomic import atomic_savefig
 
-__all__ = ["residual_azimuth", "residual_normality", "instrument_history", "baseline_history", "fit_cos2phi"]
+__all__ = [
+    "residual_azimuth",
+    "residual_normality",
+    "normality",
+    "instrument_history",
+    "baseline_history",
+    "fit_cos2phi",
+]
 
 
 def _plt():
@@ -41,10 +46,6 @@ def _plt():
     import matplotlib.pyplot as plt
 
     return plt
-
-
-def _nan(x: Any) -> float:
-    return math.nan if x is None else float(x)
 
 
 def _finite(x: float) -> float | None:
@@ -98,32 +99,17 @@ def fit_cos2phi(azimuth_deg: np.ndarray, residual: np.ndarray) -> dict:
     return out
 
 
-def _residual_arrays(
-    result: EvaluationResult | Mapping,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Azimuth (deg), residual (nT), used and superseded (bool) per reading, each (N,), of a typed
-    result (by attribute) or of its JSON mapping (as read back from a results file)."""
-    if isinstance(result, EvaluationResult):
-        rows = result.readings
-        az = np.array([r.azimuth for r in rows], dtype=float)
-        res = np.array([r.residual for r in rows], dtype=float)
-        used = np.array([r.used for r in rows], dtype=bool)
-        sup = np.array([r.reason.startswith("superseded") for r in rows], dtype=bool)
-        return az, res, used, sup
-    rows = result.get("readings") or []
-    az = np.array([_nan(r.get("azimuth")) for r in rows])
-    res = np.array([_nan(r.get("residual")) for r in rows])
-    used = np.array([bool(r.get("used", True)) for r in rows], dtype=bool)
-    sup = np.array(
-        [str(r.get("reason") or "").startswith("superseded") or bool(r.get("superseded")) for r in rows],
-        dtype=bool,
-    )
+def _residual_arrays(result: EvaluationResult) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Azimuth (deg), residual (nT), used and superseded (bool) per reading, each (N,)."""
+    rows = result.readings
+    az = np.array([r.azimuth for r in rows], dtype=float)
+    res = np.array([r.residual for r in rows], dtype=float)
+    used = np.array([r.used for r in rows], dtype=bool)
+    sup = np.array([r.reason.startswith("superseded") for r in rows], dtype=bool)
     return az, res, used, sup
 
 
-def residual_azimuth(
-    result: EvaluationResult | Mapping, path: str | Path | None = None, title: str = ""
-) -> dict:
+def residual_azimuth(result: EvaluationResult, path: str | Path | None = None, title: str = "") -> dict:
     """Residuals (nT) against the azimuth of the telescope (deg) with the cos(2 phi) fit.
 
     The fit and the y-axis use the readings the evaluation used; readings rejected as
@@ -190,14 +176,17 @@ def residual_azimuth(
     return data
 
 
-def residual_normality(
-    result: EvaluationResult | Mapping, path: str | Path | None = None, title: str = ""
-) -> dict:
-    """Normal Q-Q plot and Shapiro-Wilk test of the used residuals (nT)."""
+def residual_normality(result: EvaluationResult, path: str | Path | None = None, title: str = "") -> dict:
+    """Normal Q-Q plot and Shapiro-Wilk test of the residuals (nT) the evaluation used."""
+    _, res, used, _ = _residual_arrays(result)
+    return normality(res[used & np.isfinite(res)], path, title)
+
+
+def normality(r: np.ndarray, path: str | Path | None = None, title: str = "") -> dict:
+    """Normal Q-Q plot and Shapiro-Wilk test of residuals ``r`` (nT, shape (N,), finite)."""
     from scipy import stats
 
-    _, res, used, _ = _residual_arrays(result)
-    r = res[used & np.isfinite(res)]
+    r = np.asarray(r, dtype=float)
     data: dict = {
         "n": int(r.size),
         "mean": None,
