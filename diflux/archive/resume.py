@@ -62,9 +62,11 @@ class ResumeLog:
 
     def __init__(self, table: Path, fresh: bool = False):
         self.path = table.with_name(f".{table.name}.diflux-resume.jsonl")
+        #: the line of each task's record as read (written back unchanged by :meth:`finish`)
+        self._lines: dict[str, str] = {}
         self.done: dict[str, list[Outcome]] = {} if fresh else self._read()
         self._fh: IO[str] | None = None
-        self._kept: dict[str, list[Outcome]] = {}
+        self._kept: dict[str, str] = {}
 
     def _read(self) -> dict[str, list[Outcome]]:
         out: dict[str, list[Outcome]] = {}
@@ -73,9 +75,11 @@ class ResumeLog:
                 for line in fh:
                     try:
                         rec = json.loads(line)
-                        out[str(rec["key"])] = [Outcome(r, summary_from_json(s)) for r, s in rec["outcomes"]]
+                        key = str(rec["key"])
+                        out[key] = [Outcome(r, summary_from_json(s)) for r, s in rec["outcomes"]]
                     except (ValueError, KeyError, TypeError):
                         continue  # a line cut by a kill: that task is evaluated again
+                    self._lines[key] = line.rstrip("\n") + "\n"
         except OSError:
             return {}
         return out
@@ -84,16 +88,16 @@ class ResumeLog:
         """The outcomes recorded for ``key`` (kept for the final rewrite), or None."""
         found = self.done.get(key)
         if found is not None:
-            self._kept[key] = found
+            self._kept[key] = self._lines[key]
         return found
 
     def add(self, key: str, outcomes: list[Outcome]) -> None:
         """Record a finished task (appended and flushed; a failure to append only costs resuming)."""
-        self._kept[key] = outcomes
+        line = self._kept[key] = _line(key, outcomes)
         try:
             if self._fh is None:
                 self._fh = self.path.open("a", encoding="utf-8")
-            self._fh.write(_line(key, outcomes))
+            self._fh.write(line)
             self._fh.flush()
         except OSError:
             self._fh = None
@@ -101,7 +105,7 @@ class ResumeLog:
     def finish(self) -> None:
         """After a complete run: the file holds exactly this run's tasks (best effort)."""
         self.close()
-        text = "".join(_line(k, v) for k, v in self._kept.items())
+        text = "".join(self._kept.values())
         with contextlib.suppress(DifluxError):  # resuming is a convenience: never fail a run for it
             atomic_write_text(self.path, text)
 
