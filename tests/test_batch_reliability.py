@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -55,6 +56,27 @@ def test_rerun_skips_what_was_evaluated_and_gives_the_same_table(tmp_path: Path)
     fresh = run_batch(BatchOptions(root, tmp_path / "f.csv", jobs=1, fresh=True))
     assert fresh.reused == 0
     assert read_results_csv(out) == read_results_csv(tmp_path / "f.csv")
+
+
+@pytest.mark.parametrize("method", ["linear", "spline"])
+def test_rerun_from_the_resume_file_gives_the_same_files(tmp_path: Path, method: str) -> None:
+    """The summaries read back from the resume file give the BLV files and the history plots of
+    the run that evaluated the sets, byte for byte; the resume file is left as it was."""
+    root = tmp_path / "a"
+    _sessions(root, 5)
+    out = tmp_path / "r.csv"
+    log = tmp_path / ".r.csv.diflux-resume.jsonl"
+
+    def run(tag: str):
+        opt = BatchOptions(root, out, jobs=1, blv=str(tmp_path / f"{tag}.blv"), plots=tmp_path / tag)
+        return run_batch(replace(opt, method=method))
+
+    first = run("first")
+    written = log.read_bytes()
+    assert first.reused == 0 and run("again").reused == 5
+    assert log.read_bytes() == written
+    for name in ("first.blv", "first/history.json", "first/baseline_history.png"):
+        assert (tmp_path / name.replace("first", "again")).read_bytes() == (tmp_path / name).read_bytes()
 
 
 def test_changed_input_or_option_is_evaluated_again(tmp_path: Path) -> None:
