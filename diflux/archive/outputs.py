@@ -89,8 +89,8 @@ def write_blvs(
     notes: list[str] = []
     for name, code, y, group in planned:
         if method == "linear":
-            observed = [b for b in (o.summary.blv_set() for o in group if o.summary is not None) if b]
-            blv = blv_from_results(observed, code, year=y)
+            observed = (o.summary.blv_set() for o in group if o.summary is not None)
+            blv = blv_from_results([b for b in observed if b is not None], code, year=y)
         else:
             of_station = [o.row for (c, _), g in groups.items() if c == code for o in g]
             blv = _adopted(of_station, code, y, method, register, notes)

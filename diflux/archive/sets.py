@@ -20,7 +20,7 @@ from diflux.evaluation.tables import SetSummary, result_row
 from diflux.io.detect import detect_di_format
 from diflux.io.loader import load_file
 from diflux.io.magpy_di import read_magpy_di
-from diflux.io.results_csv import error_row
+from diflux.io.results_csv import error_row, session_columns
 from diflux.io.series import parse_time
 
 from .combine import combine_sessions
@@ -130,8 +130,7 @@ def attach_series(session: dict, index: SeriesIndex, margin_s: float = 60.0) -> 
 
 def station_code(session: dict) -> str:
     """The station code of a session mapping ('' when none)."""
-    st = session.get("station")
-    return str((st.get("code") if isinstance(st, dict) else st) or "")
+    return session_columns(session)["station"]
 
 
 def _outcome(
