@@ -158,8 +158,8 @@ class _Tally:
     def add(self, o: Outcome) -> None:
         """Count one set's outcome."""
         self.sets += 1
-        if o.row["status"] == "error":
-            self.failures.append(o.row["error"])
+        if o.error is not None:
+            self.failures.append(o.error)
         if o.summary is not None:
             self.summaries.append(o.summary)
             if o.summary.baseline is not None:

@@ -46,6 +46,11 @@ class Outcome:
     row: dict
     summary: SetSummary | None = None
 
+    @property
+    def error(self) -> str | None:
+        """The message of a set that could not be read or evaluated (its row's), else None."""
+        return self.row["error"] if self.row["status"] == "error" else None
+
 
 @dataclass(frozen=True)
 class Task:
