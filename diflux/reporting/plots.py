@@ -12,24 +12,31 @@ is given:
   instrument.
 * :func:`baseline_history` base values over time with their error bars (seed fig. 3b).
 
-The residual plots take an :class:`EvaluationResult` (read by attribute) or its ``as_dict()``
-mapping as read back from a results file; the history plots take such mappings (plus
-``instrument``), one per set.
+The residual plots take an :class:`EvaluationResult` (read by attribute), the history plots one
+:class:`~diflux.evaluation.tables.SetSummary` per set.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
+from diflux.core.time import format_iso
 from diflux.evaluation.results import EvaluationResult
+from diflux.evaluation.tables import SetSummary
 from diflux.io.atomic import atomic_savefig
 
-__all__ = ["residual_azimuth", "residual_normality", "instrument_history", "baseline_history", "fit_cos2phi"]
+__all__ = [
+    "residual_azimuth",
+    "residual_normality",
+    "normality",
+    "instrument_history",
+    "baseline_history",
+    "fit_cos2phi",
+]
 
 
 def _plt():
@@ -39,10 +46,6 @@ def _plt():
     import matplotlib.pyplot as plt
 
     return plt
-
-
-def _nan(x: Any) -> float:
-    return math.nan if x is None else float(x)
 
 
 def _finite(x: float) -> float | None:
@@ -96,32 +99,17 @@ def fit_cos2phi(azimuth_deg: np.ndarray, residual: np.ndarray) -> dict:
     return out
 
 
-def _residual_arrays(
-    result: EvaluationResult | Mapping,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Azimuth (deg), residual (nT), used and superseded (bool) per reading, each (N,), of a typed
-    result (by attribute) or of its JSON mapping (as read back from a results file)."""
-    if isinstance(result, EvaluationResult):
-        rows = result.readings
-        az = np.array([r.azimuth for r in rows], dtype=float)
-        res = np.array([r.residual for r in rows], dtype=float)
-        used = np.array([r.used for r in rows], dtype=bool)
-        sup = np.array([r.reason.startswith("superseded") for r in rows], dtype=bool)
-        return az, res, used, sup
-    rows = result.get("readings") or []
-    az = np.array([_nan(r.get("azimuth")) for r in rows])
-    res = np.array([_nan(r.get("residual")) for r in rows])
-    used = np.array([bool(r.get("used", True)) for r in rows], dtype=bool)
-    sup = np.array(
-        [str(r.get("reason") or "").startswith("superseded") or bool(r.get("superseded")) for r in rows],
-        dtype=bool,
-    )
+def _residual_arrays(result: EvaluationResult) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Azimuth (deg), residual (nT), used and superseded (bool) per reading, each (N,)."""
+    rows = result.readings
+    az = np.array([r.azimuth for r in rows], dtype=float)
+    res = np.array([r.residual for r in rows], dtype=float)
+    used = np.array([r.used for r in rows], dtype=bool)
+    sup = np.array([r.reason.startswith("superseded") for r in rows], dtype=bool)
     return az, res, used, sup
 
 
-def residual_azimuth(
-    result: EvaluationResult | Mapping, path: str | Path | None = None, title: str = ""
-) -> dict:
+def residual_azimuth(result: EvaluationResult, path: str | Path | None = None, title: str = "") -> dict:
     """Residuals (nT) against the azimuth of the telescope (deg) with the cos(2 phi) fit.
 
     The fit and the y-axis use the readings the evaluation used; readings rejected as
@@ -188,14 +176,17 @@ def residual_azimuth(
     return data
 
 
-def residual_normality(
-    result: EvaluationResult | Mapping, path: str | Path | None = None, title: str = ""
-) -> dict:
-    """Normal Q-Q plot and Shapiro-Wilk test of the used residuals (nT)."""
+def residual_normality(result: EvaluationResult, path: str | Path | None = None, title: str = "") -> dict:
+    """Normal Q-Q plot and Shapiro-Wilk test of the residuals (nT) the evaluation used."""
+    _, res, used, _ = _residual_arrays(result)
+    return normality(res[used & np.isfinite(res)], path, title)
+
+
+def normality(r: np.ndarray, path: str | Path | None = None, title: str = "") -> dict:
+    """Normal Q-Q plot and Shapiro-Wilk test of residuals ``r`` (nT, shape (N,), finite)."""
     from scipy import stats
 
-    _, res, used, _ = _residual_arrays(result)
-    r = res[used & np.isfinite(res)]
+    r = np.asarray(r, dtype=float)
     data: dict = {
         "n": int(r.size),
         "mean": None,
@@ -231,19 +222,19 @@ def residual_normality(
     return data
 
 
-def _times(rows: Sequence[Mapping]) -> np.ndarray:
-    return np.array([np.datetime64(str(r.get("reference_time", "")).rstrip("Z"), "s") for r in rows])
+def _times(texts: Sequence[str]) -> np.ndarray:
+    """datetime64[s] of ISO 8601 UTC texts."""
+    return np.array([np.datetime64(str(x).rstrip("Z"), "s") for x in texts])
 
 
-def instrument_history(rows: Sequence[Mapping], path: str | Path | None = None) -> dict:
+def instrument_history(sets: Sequence[SetSummary], path: str | Path | None = None) -> dict:
     """delta and epsilon (arcmin) and S offset (nT) over time, one series per ``instrument``."""
     series: dict[str, dict] = {}
-    for r in rows:
-        if r.get("delta") is None:
+    for s in sets:
+        if not math.isfinite(s.delta):
             continue
-        key = str(r.get("instrument") or "instrument")
         d = series.setdefault(
-            key,
+            s.instrument or "instrument",
             {
                 "time": [],
                 "delta": [],
@@ -254,17 +245,17 @@ def instrument_history(rows: Sequence[Mapping], path: str | Path | None = None) 
                 "std_s_offset": [],
             },
         )
-        std = r.get("std") or {}
-        d["time"].append(str(r.get("reference_time")))
-        for k, f in (("delta", 60.0), ("epsilon", 60.0), ("s_offset", 1.0)):
-            d[k].append(_nan(r.get(k)) * f)
-            d[f"std_{k}"].append(_nan(std.get(k)) * f)
+        d["time"].append(format_iso(s.time))
+        values = (("delta", s.delta, s.std_delta, 60.0), ("epsilon", s.epsilon, s.std_epsilon, 60.0))
+        for k, v, sv, f in (*values, ("s_offset", s.s_offset, s.std_s_offset, 1.0)):
+            d[k].append(v * f)
+            d[f"std_{k}"].append(sv * f)
     data = {"units": {"delta": "arcmin", "epsilon": "arcmin", "s_offset": "nT"}, "series": series}
     if path is not None:
         plt = _plt()
         fig, axes = plt.subplots(3, 1, figsize=(7, 6), dpi=100, sharex=True)
         for name, d in series.items():
-            t = _times([{"reference_time": x} for x in d["time"]]).astype("datetime64[s]").astype(object)
+            t = _times(d["time"]).astype(object)
             for ax, k, lab in zip(
                 axes,
                 ("delta", "epsilon", "s_offset"),
@@ -286,30 +277,37 @@ def instrument_history(rows: Sequence[Mapping], path: str | Path | None = None) 
     return data
 
 
-def baseline_history(rows: Sequence[Mapping], path: str | Path | None = None) -> dict:
-    """Base values over time with their standard errors (D in arcmin), as seed fig. 3b."""
-    good = [r for r in rows if r.get("baseline")]
-    xyz = bool(good) and "X" in good[0]["baseline"]
-    keys = ("X", "Y", "Z") if xyz else ("H", "D", "Z")
-    scale = {"D": 60.0}
+def _components(orientation: str) -> tuple[str, str, str]:
+    """The names of the base values of a frame: HEZ (H, D, Z) or XYZ (X, Y, Z)."""
+    return ("X", "Y", "Z") if orientation == "XYZ" else ("H", "D", "Z")
+
+
+def baseline_history(sets: Sequence[SetSummary], path: str | Path | None = None) -> dict:
+    """Base values over time with their standard errors (D in arcmin), as seed fig. 3b; the
+    frame (HEZ or XYZ) is the first set's: of a set in the other frame only Z is shown."""
+    good = [s for s in sets if s.baseline is not None]
+    orientation = "XYZ" if good and good[0].baseline.orientation == "XYZ" else "HEZ"
+    keys = _components(orientation)
     data: dict = {
-        "orientation": "XYZ" if xyz else "HEZ",
+        "orientation": orientation,
         "time": [],
         "units": {k: ("arcmin" if k == "D" else "nT") for k in keys},
     }
     for k in keys:
         data[k], data[f"std_{k}"] = [], []
-    for r in good:
-        b = r["baseline"]
-        std = b.get("std") or {}
-        data["time"].append(str(r.get("reference_time")))
+    for s in good:
+        b = s.baseline
+        names = _components(b.orientation)
+        values, std = dict(zip(names, b.values, strict=True)), dict(zip(names, b.std, strict=True))
+        data["time"].append(format_iso(s.time))
         for k in keys:
-            data[k].append(_nan(b.get(k)) * scale.get(k, 1.0))
-            data[f"std_{k}"].append(_nan(std.get(k)) * scale.get(k, 1.0))
+            f = 60.0 if k == "D" else 1.0
+            data[k].append(values.get(k, math.nan) * f)
+            data[f"std_{k}"].append(std.get(k, math.nan) * f)
     if path is not None:
         plt = _plt()
         fig, axes = plt.subplots(3, 1, figsize=(7, 6), dpi=100, sharex=True)
-        t = _times(good).astype("datetime64[s]").astype(object) if good else []
+        t = _times(data["time"]).astype(object) if good else []
         for ax, k in zip(axes, keys, strict=True):
             ax.errorbar(t, data[k], yerr=np.nan_to_num(data[f"std_{k}"]), fmt="o", ms=3, capsize=2)
             ax.set_ylabel(f"{k} base ({data['units'][k]})")
