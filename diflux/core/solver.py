@@ -68,7 +68,7 @@ class Status(Enum):
         return self is Status.CONVERGED
 
 
-@dataclass
+@dataclass(frozen=True)
 class Apriori:
     """A-priori collimation (seed eq. 7), radians; ``None`` where not given."""
 
@@ -78,14 +78,17 @@ class Apriori:
     sigma_eps: float | None = None
     sigma_s: float | None = None  # nT: known noise of S; fixes the weights when given
 
-    def rows(self) -> list[tuple[int, float, float]]:
-        """(parameter index, value, sigma) of each a-priori row."""
+    def __post_init__(self) -> None:
         out = []
         if self.delta is not None:
             out.append((2, self.delta, self.sigma_delta))
         if self.eps is not None:
             out.append((3, self.eps, self.sigma_eps))
-        return out
+        object.__setattr__(self, "_rows", tuple(out))  # asked for in every step of a solve
+
+    def rows(self) -> tuple[tuple[int, float, float], ...]:
+        """(parameter index, value, sigma) of each a-priori row."""
+        return self._rows
 
 
 @dataclass
