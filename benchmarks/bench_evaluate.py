@@ -5,7 +5,8 @@ Measured side by side in one run, medians of many repeats, and printed as ratios
 1. MagPy's example6a (variometer and F from the 1-s IAGA-2002 excerpt): ``evaluate()`` of the
    parsed session, of the session mapping and from the files (MagPy DI reader + IAGA-2002), and
    MagPy 2.0.2's core ``AbsoluteData.calcabsolutes`` on the same set (variometer values already
-   inserted) when ``geomagpy`` is installed (a benchmark-only extra, never a dependency);
+   inserted) when ``geomagpy`` is installed (a benchmark-only extra, never a dependency), timed
+   in alternating blocks with the parsed ``evaluate()`` so that the ratio is fair on a busy machine;
 2. each real USGS DED set (17 readings, sigma_S about 5 nT, robust screen included);
 3. a 16-reading set whose field changes without variometer data, and a 16-reading solve;
 4. a batch of real-like DED sets (each real set with fresh noise in S) evaluated one after the
@@ -72,8 +73,9 @@ def _line(what: str, ms: float, target_ms: float | None = None, unit: str = "ms"
 # --------------------------------------------------------------------------- MagPy example6a
 
 
-def magpy_core_ms(d6a: Path, sec: Path, repeats: int) -> float | None:
-    """MagPy 2.0.2's ``calcabsolutes`` on example6a with the variometer values inserted (ms)."""
+def magpy_core_call(d6a: Path, sec: Path) -> Callable[[], float] | None:
+    """One timed call (s) of MagPy 2.0.2's ``calcabsolutes`` on example6a with the variometer values
+    inserted, on a fresh copy of the set each time (the copy is not timed); None without MagPy."""
     try:
         from magpy.absolutes import abs_read
         from magpy.stream import read
@@ -95,14 +97,36 @@ def magpy_core_ms(d6a: Path, sec: Path, repeats: int) -> float | None:
         variometerorientation="hez",
         residualsign=1,
     )
-    times = []
-    for _ in range(repeats):
-        one = copy.deepcopy(abdi)  # calcabsolutes may change its input: a fresh copy, not timed
+
+    def one() -> float:
+        fresh = copy.deepcopy(abdi)  # calcabsolutes may change its input
         with contextlib.redirect_stdout(io.StringIO()):
             t0 = time.perf_counter()
-            one.calcabsolutes(**kw)
-            times.append(time.perf_counter() - t0)
-    return statistics.median(times) * 1e3
+            fresh.calcabsolutes(**kw)
+            return time.perf_counter() - t0
+
+    return one
+
+
+def ratio_in_rounds(
+    ours: Callable[[], object], theirs: Callable[[], float], rounds: int = 15
+) -> tuple[float, float, float, list[float]]:
+    """MagPy's time over ours, measured in ``rounds`` rounds of 40 calls of ``ours()`` and 10 of
+    ``theirs()`` (which times itself) back to back: each round's ratio of medians compares the
+    two under the same conditions, so a machine whose speed drifts (other tenants, clocks)
+    shifts both alike.  Returns (median ratio, our median ms, their median ms, the ratios)."""
+
+    def timed() -> float:
+        t0 = time.perf_counter()
+        ours()
+        return time.perf_counter() - t0
+
+    ratios, a, b = [], [], []
+    for _ in range(rounds):
+        a.append(statistics.median(timed() for _ in range(40)))
+        b.append(statistics.median(theirs() for _ in range(10)))
+        ratios.append(b[-1] / a[-1])
+    return statistics.median(ratios), statistics.median(a) * 1e3, statistics.median(b) * 1e3, ratios
 
 
 def bench_example6a(repeats: int) -> None:
@@ -121,17 +145,21 @@ def bench_example6a(repeats: int) -> None:
     ms_parsed = median_ms(lambda: evaluate(parsed), repeats)
     ms_map = median_ms(lambda: evaluate(mapping), repeats // 2)
     ms_files = median_ms(from_files, max(repeats // 20, 10))
-    ms_magpy = magpy_core_ms(d6a, sec, max(repeats // 4, 20))
+    magpy_call = magpy_core_call(d6a, sec)
     print("MagPy example6a (17 readings, 1-s variometer and F):")
     _line("evaluate() of the parsed session", ms_parsed)
     _line("evaluate() of the session mapping (parse included)", ms_map)
     _line("read MagPy DI + IAGA-2002 files, convert, evaluate()", ms_files)
-    if ms_magpy is None:
+    if magpy_call is None:
         print("  MagPy core: geomagpy not installed (pip install geomagpy==2.0.2 to compare)")
         return
+    ratio, ms_ours, ms_magpy, ratios = ratio_in_rounds(lambda: evaluate(parsed), magpy_call)
+    print("  side by side in 15 rounds (40 calls of evaluate(), 10 of MagPy's core, medians):")
+    _line("evaluate() of the parsed session", ms_ours)
     _line("MagPy 2.0.2 AbsoluteData.calcabsolutes (values inserted)", ms_magpy)
     print(
-        f"  speed-up of the parsed evaluate() over MagPy's core: {ms_magpy / ms_parsed:.1f} x (target >= 4 x)"
+        f"  speed-up of the parsed evaluate() over MagPy's core: {ratio:.1f} x (target >= 4 x; rounds "
+        f"{min(ratios):.1f} .. {max(ratios):.1f})"
     )
 
 
