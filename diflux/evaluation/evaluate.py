@@ -76,7 +76,7 @@ class Options:
     fluxgate_scale: str = "auto"  # auto | fixed | estimate
 
     @property
-    def test(self) -> dict[str, float | str]:
+    def solve_args(self) -> dict[str, float | str]:
         """Keyword arguments of :func:`diflux.core.solver.solve`: the outlier test's, and the
         reason of the readings left out from the start (superseded by a redo)."""
         return {"alpha": self.alpha, "min_outlier": self.min_outlier, "excluded_reason": SUPERSEDED}
@@ -258,18 +258,20 @@ def _solve_reduced(
         p0_converged=red.converged,
         linearised=red.linearised,
         reject_outliers=not o.keep_all,
-        **o.test,
+        **o.solve_args,
     )
     if res.ok and res.used.tolist() != prep.used.tolist():
         # readings rejected: reduce with the base values of the clean set and judge again there
         red = _reduced(prep, series, unreduced, res.p, red.field.F0, res.used)
-        screened = solve(red.problem, prep.used, prep.expected_b, p0=red.p, reject_outliers=True, **o.test)
+        screened = solve(
+            red.problem, prep.used, prep.expected_b, p0=red.p, reject_outliers=True, **o.solve_args
+        )
         its += red.iterations + res.iterations
         res = screened
         if screened.ok and screened.used.tolist() != prep.used.tolist():
             red = _reduced(prep, series, unreduced, screened.p, red.field.F0, screened.used)
             res = solve(
-                red.problem, screened.used, prep.expected_b, p0=red.p, reject_outliers=False, **o.test
+                red.problem, screened.used, prep.expected_b, p0=red.p, reject_outliers=False, **o.solve_args
             )
             its += red.iterations + screened.iterations
             res = res.but(
@@ -294,12 +296,11 @@ def solve_set(prep: Prepared, series: SeriesAtReadings) -> Solved:
     # with a variometer, outliers are judged only once the field changes are reduced
     reject = not o.keep_all and series.vr is None
     if series.vr is None:
-        return Solved(
-            solve(problem, prep.used, prep.expected_b, reject_outliers=reject, **o.test), problem, fld, None
-        )
+        res = solve(problem, prep.used, prep.expected_b, reject_outliers=reject, **o.solve_args)
+        return Solved(res, problem, fld, None)
     first = direction(problem, prep.used, prep.expected_b, polish=False)
     if first is None or not first.converged:  # the full solve says why there is no solution
-        res = solve(problem, prep.used, prep.expected_b, reject_outliers=False, **o.test)
+        res = solve(problem, prep.used, prep.expected_b, reject_outliers=False, **o.solve_args)
         if not res.ok:
             return Solved(res, problem, fld, None)
         first = Direction(res.p, res.iterations, True, tuple(res.warnings), res.sense_from)
