@@ -181,13 +181,10 @@ class _Rows:
     __slots__ = ("phi", "xi", "s", "cF", "dD", "dI", "mer", "d0_weight", "k", "ap")
 
     def __init__(self, pr: Problem, idx: np.ndarray | slice):
-        self.phi = pr.phi[idx]
-        self.xi = pr.xi[idx]
-        self.s = pr.s[idx]
-        self.cF = pr._cF[idx]
-        self.dD = pr.dD[idx]
-        self.dI = pr.dI[idx]
-        self.mer = pr._mer[idx]
+        arrays = (pr.phi, pr.xi, pr.s, pr._cF, pr.dD, pr.dI, pr._mer)
+        if not isinstance(idx, slice):  # a slice is every reading: the arrays themselves
+            arrays = tuple(a[idx] for a in arrays)
+        self.phi, self.xi, self.s, self.cF, self.dD, self.dI, self.mer = arrays
         # meridian readings point relative to magnetic north: D0 cancels in them
         self.d0_weight = 1.0 - self.mer if pr._has_mer else None
         self.k = len(self.phi)

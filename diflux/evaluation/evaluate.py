@@ -323,7 +323,7 @@ def check_solution(prep: Prepared, series: SeriesAtReadings, solved: Solved) -> 
     res, sess = solved.res, prep.session
     if not res.ok:
         return Checked(None, None, ())
-    warnings = list(_expected_warnings(res, prep.expected))
+    warnings = list(_expected_warnings(res, prep.expected, prep.expected_b))
     baseline = None
     if solved.baseline is not None:
         baseline = _baseline_with_errors(series, solved)
@@ -355,12 +355,11 @@ def _baseline_with_errors(series: SeriesAtReadings, solved: Solved) -> BaseValue
     return BaseValueResult("XYZ", (a, b, c), (sa, sb, sc))
 
 
-def _expected_warnings(res: SolveResult, exp: ExpectedField | None) -> tuple[str, ...]:
-    """A warning when the solved field is far from the expected one (none when close)."""
-    if exp is None:
+def _expected_warnings(res: SolveResult, exp: ExpectedField | None, be: np.ndarray | None) -> tuple[str, ...]:
+    """A warning when the solved field is far from the expected one (unit vector ``be`` (3,))."""
+    if exp is None or be is None:
         return ()
     b = field_unit_vector(res.p[0], res.p[1])
-    be = field_unit_vector(exp.D * RAD, exp.I * RAD)
     ang = math.degrees(math.acos(min(max(float(b @ be), -1.0), 1.0)))
     if ang >= 170.0:
         return (
