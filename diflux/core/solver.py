@@ -421,6 +421,18 @@ def _small_step(dp: np.ndarray) -> bool:
     )
 
 
+def _linearisable(dp: np.ndarray) -> bool:
+    """A step below 1e-8 rad in every angle (and the scale) and 1e-4 nT in the offset: the
+    Jacobian at its start is the one at its end to 1e-8 relative, and the residuals carried
+    along it are exact to about 1e-11 nT (second order)."""
+    a = dp.tolist()
+    return (
+        max(abs(a[0]), abs(a[1]), abs(a[2]), abs(a[3])) < 1e-8
+        and abs(a[4]) < 1e-4
+        and (len(a) == N_PARAMS or abs(a[5]) < 1e-8)
+    )
+
+
 @dataclass(frozen=True)
 class Linear:
     """The linear stage at a start: its ``cost`` (nT^2), the parameters ``p`` after the step and
@@ -646,8 +658,8 @@ def gauss_newton(problem: Problem, p: np.ndarray, used: np.ndarray) -> tuple[np.
     base values) and is solved in full at its end.  With a-priori rows, one damped step with the
     weights iterated to the data (as :func:`refine`).
 
-    Also, when every reading is used (and no a-priori rows) and the step is so small (below 1e-10
-    rad: :func:`_small_step`) that the statistics at its end need no new model evaluation, the
+    Also, when every reading is used (and no a-priori rows) and the step is so small
+    (:func:`_linearisable`) that the statistics at its end need no new model evaluation, the
     linearisation there: the residuals carried along the step (exact to second order in it) and
     the Jacobian of the step's start; else None."""
     if problem.apriori.rows():
@@ -657,7 +669,7 @@ def gauss_newton(problem: Problem, p: np.ndarray, used: np.ndarray) -> tuple[np.
     A, g, scale = _scaled_normal(J, r)
     dp = _damped_step(A, g, 0.0) / scale
     p_new = p + dp
-    if len(idx) != problem.n or not _small_step(dp):
+    if len(idx) != problem.n or not _linearisable(dp):
         return p_new, None
     return p_new, Linearised(p_new, r - J @ dp, J)
 
