@@ -210,7 +210,8 @@ def _variometer_block(
         truth.HB = float(np.sqrt(H0**2 - e0**2) - h0)
         truth.DB = float(np.degrees(D0 - np.arctan2(e0, truth.HB + h0)))
     else:
-        truth.HB, truth.DB, truth.ZB = 20000.0, 1500.0, 43000.0
+        # small ordinates for I < 0 too (a fixed +43000 nT made z beyond -100000 nT at the south)
+        truth.HB, truth.DB, truth.ZB = 20000.0, 1500.0, float(np.copysign(43000.0, B0[2]))
         comps = {"x": Bv[:, 0] - truth.HB, "y": Bv[:, 1] - truth.DB, "z": Bv[:, 2] - truth.ZB}
     truth.ZB = float(B0[2] - comps["z"][j0])
     keys = list(comps)
