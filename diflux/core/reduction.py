@@ -156,16 +156,11 @@ def field_from_variometer(bv: BaseValues, comp: np.ndarray) -> tuple[np.ndarray,
     return D, np.arctan2(Z, H), np.hypot(H, Z)
 
 
-def field_magnitude(bv: BaseValues, comp: np.ndarray) -> np.ndarray:
-    """|B| (nT) per sample, shape (N,), from variometer ``comp`` (N, 3) and base values ``bv``
-    (the third output of :func:`field_from_variometer`, without the angles)."""
-    return magnitude_of_columns(bv, np.atleast_2d(comp).T)
-
-
-def magnitude_of_columns(bv: BaseValues, cols: np.ndarray, e_squared: np.ndarray | None = None) -> np.ndarray:
-    """:func:`field_magnitude` of the variometer given by its components ``cols`` (3, N), for long
-    series (thousands of scalar samples): contiguous rows, arithmetic in place, and for HEZ the
-    squared E component ``e_squared`` (N,), which does not depend on the base values, if known."""
+def field_magnitude(bv: BaseValues, cols: np.ndarray, e_squared: np.ndarray | None = None) -> np.ndarray:
+    """|B| (nT) per sample, shape (N,), from the variometer's components ``cols`` (3, N) and base
+    values ``bv`` (the third output of :func:`field_from_variometer`, without the angles).  Made for
+    long series (thousands of scalar samples): contiguous rows, arithmetic in place, and for HEZ
+    the squared E component ``e_squared`` (N,), which does not depend on the base values, if known."""
     if bv.orientation == "HEZ":
         hb, _, zb = bv.values
         a = cols[0] + hb

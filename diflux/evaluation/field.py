@@ -18,8 +18,8 @@ import numpy as np
 from diflux.core.reduction import (
     BaseValues,
     field_from_variometer,
+    field_magnitude,
     interpolate_samples,
-    magnitude_of_columns,
     median_gap_limit,
 )
 from diflux.io.session import Session
@@ -42,18 +42,14 @@ class SeriesAtReadings:
     warnings: tuple[str, ...] = ()
 
     @functools.cached_property
-    def stacked(self) -> np.ndarray:
-        """The variometer (M, 3) at the readings, the reference time and the scalar samples, in
-        that order (stacked once: the reduction takes every magnitude in one call)."""
-        parts = [self.vr, self.v0[None, :]]
-        if self.scalar_comp is not None:
-            parts.append(self.scalar_comp)
-        return np.concatenate(parts)
-
-    @functools.cached_property
     def columns(self) -> np.ndarray:
-        """:attr:`stacked` as its three component rows (3, M), contiguous."""
-        return np.ascontiguousarray(self.stacked.T)
+        """The variometer's three components (3, M) at the readings, the reference time and the
+        scalar samples, in that order (joined once: the reduction takes every magnitude in one
+        call), each a contiguous row."""
+        parts = [self.vr.T, self.v0[:, None]]
+        if self.scalar_comp is not None:
+            parts.append(self.scalar_comp.T)
+        return np.concatenate(parts, axis=1)
 
     @functools.cached_property
     def second_squared(self) -> np.ndarray:
@@ -157,7 +153,7 @@ def field_at_readings(
     n = series.vr.shape[0]
     D_r, I_r, _ = field_from_variometer(bv, series.columns[:, : n + 1].T)
     changes = (D_r[:n] - D_r[n], I_r[:n] - I_r[n])
-    return _field(sess, series, magnitude_of_columns(bv, series.columns, e2), D, I, changes)
+    return _field(sess, series, field_magnitude(bv, series.columns, e2), D, I, changes)
 
 
 def _field(
@@ -171,7 +167,7 @@ def _field(
     """F, and the field changes ``changes`` (dD, dI (N,) rad; None: zero) attached: interpolated
     from the scalar samples without a variometer (or without scalar samples inside its data), else
     the scalar (or constant) F carried to each reading by the variometer's change of |B|:
-    ``magnitude`` (M,) nT the exact |B| at the stacked times (:attr:`SeriesAtReadings.stacked`)
+    ``magnitude`` (M,) nT the exact |B| at the stacked times (:attr:`SeriesAtReadings.columns`)
     from the base values, or None before they are known (first order along (D, I) rad)."""
     if series.vr is None or (series.scalar_f is None and sess.scalar_t is not None):
         fld = _field_without_variometer(sess)
