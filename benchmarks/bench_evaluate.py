@@ -115,18 +115,12 @@ def ratio_in_rounds(
     ``theirs()`` (which times itself) back to back: each round's ratio of medians compares the
     two under the same conditions, so a machine whose speed drifts (other tenants, clocks)
     shifts both alike.  Returns (median ratio, our median ms, their median ms, the ratios)."""
-
-    def timed() -> float:
-        t0 = time.perf_counter()
-        ours()
-        return time.perf_counter() - t0
-
     ratios, a, b = [], [], []
     for _ in range(rounds):
-        a.append(statistics.median(timed() for _ in range(40)))
-        b.append(statistics.median(theirs() for _ in range(10)))
+        a.append(median_ms(ours, 40))
+        b.append(statistics.median(theirs() for _ in range(10)) * 1e3)
         ratios.append(b[-1] / a[-1])
-    return statistics.median(ratios), statistics.median(a) * 1e3, statistics.median(b) * 1e3, ratios
+    return statistics.median(ratios), statistics.median(a), statistics.median(b), ratios
 
 
 def bench_example6a(repeats: int) -> None:
